@@ -1,0 +1,1 @@
+"""papc: prioritized and separated periodic/aperiodic task control."""

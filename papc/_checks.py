@@ -1,0 +1,126 @@
+"""Input checks shared by every module: shapes, finiteness, ranges.
+
+Each check raises a :class:`~papc.exceptions.PapcError` subclass whose message
+names the argument and says what was expected and what was given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .exceptions import NonFiniteError, ParameterError, ShapeError
+
+
+def as_vector(value: object, size: int | None, name: str) -> np.ndarray:
+    """Return ``value`` as a finite float64 vector of length ``size``.
+
+    Args:
+        value: Anything ``numpy.asarray`` accepts.
+        size: Expected length, or None for any length.
+        name: Argument name used in error messages.
+
+    Raises:
+        ShapeError: If the value is not 1-D of the expected length.
+        NonFiniteError: If it holds NaN or infinity.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(
+            f"{name}: expected a vector of numbers, got {type(value).__name__}"
+        ) from exc
+    if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        want = f"({size},)" if size is not None else "(n,)"
+        raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name}: expected finite values, got {arr.tolist()}")
+    return arr
+
+
+def as_matrix(value: object, shape: tuple[int | None, int | None], name: str) -> np.ndarray:
+    """Return ``value`` as a finite float64 matrix of the given shape.
+
+    Args:
+        value: Anything ``numpy.asarray`` accepts.
+        shape: Expected (rows, cols); None in a place accepts any size.
+        name: Argument name used in error messages.
+
+    Raises:
+        ShapeError: If the value is not 2-D of the expected shape.
+        NonFiniteError: If it holds NaN or infinity.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(
+            f"{name}: expected a matrix of numbers, got {type(value).__name__}"
+        ) from exc
+    ok = arr.ndim == 2 and all(
+        want is None or got == want for want, got in zip(shape, arr.shape)
+    )
+    if not ok:
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+        raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name}: expected finite values")
+    return arr
+
+
+def positive(value: object, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float that is > 0 (or >= 0 with ``allow_zero``).
+
+    Raises:
+        ParameterError: If it is not a real number, not finite or out of range.
+    """
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(
+            f"{name}: expected a number, got {type(value).__name__} {value!r}"
+        ) from exc
+    if isinstance(value, bool):
+        raise ParameterError(f"{name}: expected a number, got bool {value!r}")
+    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{name}: expected a finite number {bound}, got {value!r}")
+    return x
+
+
+def gain_vector(value: object, size: int, name: str) -> np.ndarray:
+    """Return a gain as a vector of ``size`` finite, non-negative entries.
+
+    Args:
+        value: A scalar (applied to every coordinate) or a sequence of ``size``.
+        size: Number of task coordinates.
+        name: Argument name used in error messages.
+
+    Raises:
+        ShapeError: If a sequence has the wrong length.
+        NonFiniteError: If an entry is NaN or infinite.
+        ParameterError: If an entry is negative.
+    """
+    arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
+    if np.ndim(arr) == 0:
+        arr = np.full(size, float(arr))
+    arr = as_vector(arr, size, name)
+    if np.any(arr < 0):
+        raise ParameterError(f"{name}: expected gains >= 0, got {arr.tolist()}")
+    return arr
+
+
+def names(value: Sequence[str] | str, name: str) -> tuple[str, ...]:
+    """Return a tuple of strings, accepting one string as a one-element tuple.
+
+    Raises:
+        ParameterError: If an entry is not a string.
+    """
+    if isinstance(value, str):
+        return (value,)
+    out = tuple(value)
+    for item in out:
+        if not isinstance(item, str):
+            raise ParameterError(f"{name}: expected names (str), got {item!r}")
+    return out

@@ -1,0 +1,108 @@
+"""Exceptions and warnings raised by papc.
+
+Every error papc raises on purpose derives from :class:`PapcError`, so a user can
+catch them all with one ``except`` clause. Input errors also derive from
+:class:`ValueError` (or :class:`LookupError` for unknown names) so that code that
+already catches those keeps working. Warnings derive from :class:`PapcWarning`.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "PapcError",
+    "InputError",
+    "ShapeError",
+    "NonFiniteError",
+    "ParameterError",
+    "NotFoundError",
+    "FrameNotFound",
+    "JointNotFound",
+    "RobotNotFound",
+    "ModelError",
+    "TaskStackError",
+    "ScenarioError",
+    "PapcWarning",
+    "RankLossWarning",
+    "SaturationWarning",
+    "LimitWarning",
+]
+
+
+class PapcError(Exception):
+    """Root of every error papc raises on purpose."""
+
+
+class InputError(PapcError, ValueError):
+    """A value handed to papc is not what it expects."""
+
+
+class ShapeError(InputError):
+    """An array has the wrong shape, e.g. ``q: expected shape (7,), got (6,)``."""
+
+
+class NonFiniteError(InputError):
+    """An array or scalar holds NaN or infinity where finite numbers are needed."""
+
+
+class ParameterError(InputError):
+    """A parameter is out of its range (e.g. a negative gain, a zero period)."""
+
+
+class NotFoundError(PapcError, LookupError):
+    """A name (frame, joint, robot) does not exist; the message lists close matches.
+
+    Attributes:
+        name: The name that was asked for.
+        candidates: The names that do exist, closest first.
+    """
+
+    def __init__(self, message: str, name: str = "", candidates: tuple = ()) -> None:
+        super().__init__(message)
+        self.name = name
+        self.candidates = tuple(candidates)
+
+    def __str__(self) -> str:  # LookupError would quote the message like a key
+        return str(self.args[0]) if self.args else ""
+
+
+class FrameNotFound(NotFoundError):
+    """A frame name is not in the robot model."""
+
+
+class JointNotFound(NotFoundError):
+    """A joint name is not in the robot model."""
+
+
+class RobotNotFound(NotFoundError):
+    """A robot name is neither a file, a bundled model nor an example-robot-data robot."""
+
+
+class ModelError(PapcError):
+    """A robot description cannot be used: missing or malformed URDF, missing mesh,
+    missing inertia, floating base where a fixed base is needed."""
+
+
+class TaskStackError(PapcError, ValueError):
+    """The task stack cannot be built (e.g. the task dimensions add up to more than
+    the robot's degrees of freedom, or a task appears twice)."""
+
+
+class ScenarioError(PapcError, ValueError):
+    """A scenario file is invalid; the message names the file and the key."""
+
+
+class PapcWarning(UserWarning):
+    """Root of every warning papc emits."""
+
+
+class RankLossWarning(PapcWarning):
+    """A priority level lost rank (singularity or conflicting tasks); emitted once
+    per episode, not once per tick."""
+
+
+class SaturationWarning(PapcWarning):
+    """A torque command was clipped to the actuator's limit."""
+
+
+class LimitWarning(PapcWarning):
+    """A joint position or velocity limit was reached in simulation."""
