@@ -1,0 +1,792 @@
+"""Robot models: loading, frame lookup, and the one Pinocchio pass of a tick.
+
+A :class:`Robot` wraps a Pinocchio model of a fixed-base robot. It is built by
+:func:`load_robot` from a URDF path, a bundled model name (``"dual_xyz"``) or an
+example-robot-data name (``"panda"``, ``"ur5"``, ``"baxter"``, ``"g1"``, ...).
+
+Control coordinates: by default the model's own joint coordinates. A robot may
+also carry a constant linear :class:`ActuatorMap` ``q_model = S q`` (the bundled
+testbed does: its motors drive absolute link angles while the URDF chain has
+relative joint angles). Everything a :class:`Robot` returns (Jacobians, mass
+matrix, nonlinear effects, torques) is then in actuator coordinates, and torques
+are motor torques ``tau = S^T tau_model``.
+
+One tick: :meth:`Robot.update` makes a single Pinocchio pass (frame placements,
+joint Jacobians and their time variation, mass matrix, nonlinear effects
+``h = C v + g``; centre-of-mass terms only when a task asked for them). Tasks read
+the cached data; nothing is computed twice in a tick.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib.resources
+import os
+import sys
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ._checks import as_vector
+from .exceptions import (
+    FrameNotFound,
+    JointNotFound,
+    ModelError,
+    ParameterError,
+    RobotNotFound,
+    ShapeError,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "ActuatorMap",
+    "Robot",
+    "bundled_robots",
+    "example_robot_names",
+    "load_robot",
+]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+#: example-robot-data names -> URDF path inside its ``robots`` folder.
+_ERD_ROBOTS: dict[str, str] = {
+    "panda": "panda_description/urdf/panda.urdf",
+    "ur3": "ur_description/urdf/ur3_robot.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "ur5_gripper": "ur_description/urdf/ur5_gripper.urdf",
+    "baxter": "baxter_description/urdf/baxter.urdf",
+    "g1": "g1_description/urdf/g1_29dof_rev_1_0.urdf",
+    "g1_with_hands": "g1_description/urdf/g1_29dof_with_hand_rev_1_0.urdf",
+    "talos": "talos_data/robots/talos_reduced.urdf",
+    "talos_full": "talos_data/robots/talos_full_v2.urdf",
+    "talos_arm": "talos_data/robots/talos_left_arm.urdf",
+    "tiago": "tiago_description/robots/tiago.urdf",
+    "tiago_dual": "tiago_description/robots/tiago_dual.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
+    "z1": "z1_description/urdf/z1.urdf",
+    "so100": "so_arm_description/urdf/so100.urdf",
+    "so101": "so_arm_description/urdf/so101.urdf",
+    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
+    "romeo": "romeo_description/urdf/romeo.urdf",
+    "icub": "icub_description/robots/icub_reduced.urdf",
+    "pr2": "pr2_description/urdf/pr2.urdf",
+    "centauro": "centauro_description/urdf/centauro.urdf",
+    "allegro_right": "allegro_hand_description/urdf/allegro_right_hand.urdf",
+    "finger_edu": "finger_edu_description/robots/finger_edu.urdf",
+}
+
+
+def _close(name: str, candidates: Iterable[str], n: int = 5) -> list[str]:
+    cands = list(candidates)
+    close = difflib.get_close_matches(name, cands, n=n, cutoff=0.5)
+    if not close:
+        low = name.lower()
+        close = [c for c in cands if low in c.lower() or c.lower() in low][:n]
+    return close
+
+
+def _did_you_mean(name: str, candidates: Iterable[str]) -> str:
+    close = _close(name, candidates)
+    return f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+
+
+# --------------------------------------------------------------------------- #
+# where models live
+# --------------------------------------------------------------------------- #
+def _erd_share() -> Path | None:
+    """The installed example-robot-data share folder (holding ``robots/``)."""
+    env = os.environ.get("EXAMPLE_ROBOT_DATA_MODEL_DIR")
+    if env and Path(env).is_dir():
+        p = Path(env)
+        return p.parent if p.name == "robots" else p
+    for entry in sys.path:
+        cand = Path(entry) / "cmeel.prefix" / "share" / "example-robot-data"
+        if (cand / "robots").is_dir():
+            return cand
+    try:
+        from importlib.metadata import PackageNotFoundError, distribution
+
+        dist = distribution("example-robot-data")
+        cand = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
+        if (cand / "robots").is_dir():
+            return cand
+    except (PackageNotFoundError, OSError):  # pragma: no cover
+        pass
+    return None
+
+
+def _bundled_dir() -> Path:
+    return Path(str(importlib.resources.files("papc.robots")))
+
+
+def bundled_robots() -> tuple[str, ...]:
+    """Names of the robot models shipped with papc (e.g. ``"dual_xyz"``)."""
+    root = _bundled_dir()
+    return tuple(
+        sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").is_file())
+    )
+
+
+def example_robot_names() -> tuple[str, ...]:
+    """Names of the example-robot-data robots papc can load (if installed)."""
+    share = _erd_share()
+    if share is None:
+        return ()
+    return tuple(
+        n for n, rel in _ERD_ROBOTS.items() if (share / "robots" / rel).is_file()
+    )
+
+
+# --------------------------------------------------------------------------- #
+# actuator map
+# --------------------------------------------------------------------------- #
+@dataclass(frozen=True)
+class ActuatorMap:
+    """A constant linear map from actuator coordinates to model joints.
+
+    ``q_model = S q_actuator`` and ``v_model = S v_actuator``; torques map back as
+    ``tau_actuator = S^T tau_model``. ``S`` must be square and invertible.
+
+    Attributes:
+        names: Actuator coordinate names, in control order.
+        S: The (nv, nv) matrix, rows in the model's joint order.
+        effort: Actuator effort limits [N m] or [N], or None.
+    """
+
+    names: tuple[str, ...]
+    S: np.ndarray
+    effort: np.ndarray | None = None
+
+    @classmethod
+    def from_dict(
+        cls, spec: dict, model: pin.Model, source: str = "actuator map"
+    ) -> ActuatorMap:
+        """Build from ``{"actuators": [...], "joints": {joint: {act: coeff}}}``.
+
+        Args:
+            spec: The parsed mapping (as in ``robots/dual_xyz/actuators.toml``).
+            model: The Pinocchio model whose joints are mapped.
+            source: Name used in error messages (e.g. the file).
+
+        Raises:
+            ModelError: If the map is malformed, names unknown joints or
+                actuators, misses a joint, or is singular.
+        """
+        try:
+            names = tuple(str(n) for n in spec["actuators"])
+            joints = dict(spec["joints"])
+        except (KeyError, TypeError) as exc:
+            raise ModelError(
+                f"{source}: expected keys 'actuators' and 'joints', got {sorted(spec)}"
+            ) from exc
+        if model.nq != model.nv or len(names) != model.nv:
+            raise ModelError(
+                f"{source}: expected {model.nv} actuators for a model with "
+                f"nv = {model.nv} (and nq = nv), got {len(names)}"
+            )
+        S = np.zeros((model.nv, model.nv))
+        seen = set()
+        for jname, combo in joints.items():
+            if not model.existJointName(jname):
+                raise ModelError(
+                    f"{source}: joints.{jname}: no joint {jname!r} in the model"
+                    + _did_you_mean(jname, list(model.names)[1:])
+                )
+            jid = model.getJointId(jname)
+            if model.joints[jid].nv != 1:
+                raise ModelError(f"{source}: joints.{jname}: only 1-DOF joints map")
+            row = model.joints[jid].idx_v
+            seen.add(jname)
+            for act, coeff in dict(combo).items():
+                if act not in names:
+                    raise ModelError(
+                        f"{source}: joints.{jname}.{act}: unknown actuator; "
+                        f"expected one of {list(names)}"
+                    )
+                S[row, names.index(act)] = float(coeff)
+        missing = [n for n in list(model.names)[1:] if n not in seen]
+        if missing:
+            raise ModelError(
+                f"{source}: joints: expected every joint, missing {missing}"
+            )
+        if abs(np.linalg.det(S)) < 1e-12:
+            raise ModelError(f"{source}: expected an invertible map, S is singular")
+        effort = None
+        if "effort" in spec:
+            eff = dict(spec["effort"])
+            try:
+                effort = np.array([float(eff[n]) for n in names])
+            except KeyError as exc:
+                raise ModelError(f"{source}: effort: missing actuator {exc}") from exc
+        return cls(names=names, S=S, effort=effort)
+
+
+# --------------------------------------------------------------------------- #
+# URDF validation
+# --------------------------------------------------------------------------- #
+def _resolve_uri(uri: str, urdf: Path, package_dirs: Sequence[Path]) -> Path | None:
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        pkg, _, rel = rest.partition("/")
+        for base in package_dirs:
+            for cand in (base / pkg / rel, base / rest):
+                if cand.is_file():
+                    return cand
+        return None
+    if uri.startswith("file://"):
+        uri = uri[len("file://") :]
+    p = Path(uri)
+    p = p if p.is_absolute() else urdf.parent / p
+    return p if p.is_file() else None
+
+
+def _validate_urdf(
+    path: Path, package_dirs: Sequence[Path], check_meshes: bool
+) -> None:
+    """Parse the URDF with yourdfpy and check what Pinocchio would choke on.
+
+    Raises:
+        ModelError: Naming the file and the element at fault.
+    """
+    try:
+        tree = ET.parse(path)
+    except ET.ParseError as exc:
+        raise ModelError(f"{path}: malformed XML: {exc}") from exc
+    root = tree.getroot()
+    if root.tag != "robot":
+        raise ModelError(f"{path}: expected a <robot> root element, got <{root.tag}>")
+    import yourdfpy
+
+    try:
+        urdf = yourdfpy.URDF.load(
+            str(path),
+            build_scene_graph=False,
+            load_meshes=False,
+            load_collision_meshes=False,
+        )
+    except Exception as exc:  # yourdfpy raises many kinds; name them all here
+        raise ModelError(f"{path}: invalid URDF: {exc}") from exc
+    links = {link.name for link in urdf.robot.links}
+    for joint in urdf.robot.joints:
+        for role, name in (("parent", joint.parent), ("child", joint.child)):
+            if name not in links:
+                raise ModelError(
+                    f"{path}: joint {joint.name!r}: {role} link {name!r} does not exist"
+                    + _did_you_mean(name, links)
+                )
+    if not check_meshes:
+        return
+    for link in urdf.robot.links:
+        for kind, elems in (("visual", link.visuals), ("collision", link.collisions)):
+            for elem in elems:
+                mesh = elem.geometry.mesh if elem.geometry is not None else None
+                if mesh is None:
+                    continue
+                if _resolve_uri(mesh.filename, path, package_dirs) is None:
+                    raise ModelError(
+                        f"{path}: link {link.name!r}: {kind} mesh {mesh.filename!r} "
+                        "not found (searched package dirs "
+                        f"{[str(p) for p in package_dirs] or 'none'})"
+                    )
+
+
+# --------------------------------------------------------------------------- #
+# the robot
+# --------------------------------------------------------------------------- #
+class Robot:
+    """A fixed-base (or floating-base) robot model with the per-tick cache.
+
+    Build one with :func:`load_robot`; constructing one from a Pinocchio model
+    directly is supported for models made in code.
+
+    Args:
+        model: The Pinocchio model.
+        visual_model: Visual geometry (for meshcat), or None.
+        collision_model: Collision geometry, or None.
+        name: A short name for messages (e.g. ``"panda"``).
+        urdf_path: The URDF file the model came from, if any.
+        actuator_map: Optional linear map to actuator coordinates.
+        package_dirs: Folders that ``package://`` URIs resolve against.
+
+    Attributes:
+        model: The Pinocchio model (model coordinates).
+        data: The Pinocchio data the last :meth:`update` filled.
+        nq: Size of the configuration vector in control coordinates.
+        nv: Size of the velocity vector in control coordinates (degrees of freedom).
+        M: Joint-space mass matrix at the last update [kg m^2, kg] (nv, nv).
+        h: Nonlinear effects ``C v + g`` at the last update [N m, N] (nv,).
+        gravity: Whether gravity is on in the dynamics (``h`` includes ``g``).
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        visual_model: pin.GeometryModel | None = None,
+        collision_model: pin.GeometryModel | None = None,
+        name: str = "robot",
+        urdf_path: str | os.PathLike | None = None,
+        actuator_map: ActuatorMap | None = None,
+        package_dirs: Sequence[str | os.PathLike] = (),
+        gravity: bool = True,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.name = name
+        self.urdf_path = Path(urdf_path) if urdf_path is not None else None
+        self.package_dirs = tuple(Path(p) for p in package_dirs)
+        self.actuator_map = actuator_map
+        self._S = actuator_map.S if actuator_map is not None else None
+        self._S_inv = np.linalg.inv(self._S) if self._S is not None else None
+        self._model_gravity = model.gravity.linear.copy()
+        self.gravity = gravity
+        self.nq = model.nq
+        self.nv = model.nv
+        self._frame_names = tuple(f.name for f in model.frames)
+        self._need_com = False
+        self.M = np.zeros((self.nv, self.nv))
+        self.h = np.zeros(self.nv)
+        self.q = pin.neutral(model) if self._S is None else np.zeros(self.nq)
+        self.v = np.zeros(self.nv)
+        self._qm = pin.neutral(model)
+        self._vm = np.zeros(model.nv)
+        il = np.tril_indices(self.nv, -1)
+        self._il = np.ravel_multi_index(il, (self.nv, self.nv))
+        self._iu = np.ravel_multi_index(il[::-1], (self.nv, self.nv))
+        self.updates = 0
+        self.update(self.neutral(), np.zeros(self.nv))
+
+    # ----------------------------------------------------------------- names
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """All frame names of the model (bodies, joints, fixed frames)."""
+        return self._frame_names
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the control coordinates' joints (actuator names if mapped)."""
+        if self.actuator_map is not None:
+            return self.actuator_map.names
+        return tuple(self.model.names)[1:]
+
+    @property
+    def is_fixed_base(self) -> bool:
+        """True when no joint is a free-flyer (the controller needs a fixed base)."""
+        return all(j.shortname() != "JointModelFreeFlyer" for j in self.model.joints)
+
+    @property
+    def gravity(self) -> bool:
+        """Whether the dynamics include gravity (``h = C v + g``)."""
+        return self._gravity
+
+    @gravity.setter
+    def gravity(self, on: bool) -> None:
+        self._gravity = bool(on)
+        self.model.gravity.linear = self._model_gravity if on else np.zeros(3)
+
+    def frame_id(self, name: str) -> int:
+        """Return the Pinocchio index of the frame ``name``.
+
+        Raises:
+            FrameNotFound: If there is no such frame; the message lists close matches.
+        """
+        if not isinstance(name, str) or not self.model.existFrame(name):
+            raise FrameNotFound(
+                f"no frame {name!r} in {self.name}"
+                + _did_you_mean(str(name), self._frame_names),
+                name=str(name),
+                candidates=tuple(_close(str(name), self._frame_names)),
+            )
+        return self.model.getFrameId(name)
+
+    def joint_index(self, name: str) -> int:
+        """Return the control-coordinate index of a 1-DOF joint or actuator.
+
+        Raises:
+            JointNotFound: If there is no such joint; the message lists close matches.
+            ModelError: If the joint has more than one degree of freedom.
+        """
+        names = self.joint_names
+        if name not in names:
+            raise JointNotFound(
+                f"no joint {name!r} in {self.name}" + _did_you_mean(str(name), names),
+                name=str(name),
+                candidates=tuple(_close(str(name), names)),
+            )
+        if self.actuator_map is not None:
+            return names.index(name)
+        joint = self.model.joints[self.model.getJointId(name)]
+        if joint.nq != 1 or joint.nv != 1:
+            raise ModelError(
+                f"joint {name!r}: expected a 1-DOF joint (nq = nv = 1), got "
+                f"nq = {joint.nq}, nv = {joint.nv}"
+            )
+        return joint.idx_v
+
+    # ------------------------------------------------------ coordinates
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration in control coordinates."""
+        qm = pin.neutral(self.model)
+        return qm if self._S is None else self._S_inv @ qm
+
+    def random_configuration(self, seed: int | None = None) -> np.ndarray:
+        """A random configuration within joint limits (control coordinates).
+
+        Args:
+            seed: Seeds Pinocchio's generator when given (reproducible).
+        """
+        if seed is not None:
+            pin.seed(int(seed))
+        lo = np.where(
+            np.isfinite(self.model.lowerPositionLimit),
+            self.model.lowerPositionLimit,
+            -np.pi,
+        )
+        hi = np.where(
+            np.isfinite(self.model.upperPositionLimit),
+            self.model.upperPositionLimit,
+            np.pi,
+        )
+        qm = pin.randomConfiguration(
+            self.model, np.maximum(lo, -10.0), np.minimum(hi, 10.0)
+        )
+        return qm if self._S is None else self._S_inv @ qm
+
+    def to_model(self, q: np.ndarray, v: np.ndarray | None = None):
+        """Map control coordinates to model coordinates: ``(q_model, v_model)``."""
+        if self._S is None:
+            return q, v
+        return self._S @ q, (None if v is None else self._S @ v)
+
+    def from_model(self, q_model: np.ndarray, v_model: np.ndarray | None = None):
+        """Map model coordinates to control coordinates: ``(q, v)``."""
+        if self._S is None:
+            return q_model, v_model
+        return self._S_inv @ q_model, (
+            None if v_model is None else self._S_inv @ v_model
+        )
+
+    def torque_to_model(self, tau: np.ndarray) -> np.ndarray:
+        """Map a control-coordinate torque to model joints: ``S^-T tau``."""
+        return tau if self._S is None else self._S_inv.T @ tau
+
+    def torque_from_model(self, tau_model: np.ndarray) -> np.ndarray:
+        """Map a model-joint torque to control coordinates: ``S^T tau_model``."""
+        return tau_model if self._S is None else self._S.T @ tau_model
+
+    def integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        """Return ``q (+) dv`` on the configuration manifold (control coordinates)."""
+        if self._S is None:
+            return pin.integrate(self.model, q, dv)
+        return q + dv
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """Return the tangent vector ``q1 (-) q0`` (control coordinates)."""
+        if self._S is None:
+            return pin.difference(self.model, q0, q1)
+        return q1 - q0
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Torque limits in control coordinates [N m] or [N] (inf where none)."""
+        if self.actuator_map is not None:
+            if self.actuator_map.effort is not None:
+                return self.actuator_map.effort.copy()
+            return np.full(self.nv, np.inf)
+        eff = np.asarray(self.model.effortLimit, dtype=float).copy()
+        eff[eff <= 0] = np.inf
+        return eff
+
+    # ------------------------------------------------------- the tick pass
+    def require_com(self) -> None:
+        """Ask :meth:`update` to compute centre-of-mass terms (CoM tasks do)."""
+        self._need_com = True
+        self.update(self.q, self.v)
+
+    def check_state(self, q: object, v: object) -> tuple[np.ndarray, np.ndarray]:
+        """Validate ``q`` and ``v`` and return them as float arrays.
+
+        Raises:
+            ShapeError: If a vector has the wrong shape.
+            NonFiniteError: If a vector holds NaN or infinity.
+        """
+        return as_vector(q, self.nq, "q"), as_vector(v, self.nv, "v")
+
+    def update(self, q: object, v: object) -> None:
+        """Run the one Pinocchio pass of a tick at ``(q, v)`` (control coordinates).
+
+        Fills frame placements, joint Jacobians and their time variation, the mass
+        matrix ``M`` and the nonlinear effects ``h``, plus centre-of-mass terms when
+        a task asked for them. Tasks then read this cache.
+
+        Raises:
+            ShapeError: If ``q`` or ``v`` has the wrong shape.
+            NonFiniteError: If ``q`` or ``v`` holds NaN or infinity.
+        """
+        q, v = self.check_state(q, v)
+        self.update_unchecked(q, v)
+
+    def update_unchecked(self, q: np.ndarray, v: np.ndarray) -> None:
+        """:meth:`update` without input checks, for a hot loop that checked already."""
+        model, data = self.model, self.data
+        self.q = q
+        self.v = v
+        if self._S is not None:
+            qm = np.dot(self._S, q, out=self._qm)
+            vm = np.dot(self._S, v, out=self._vm)
+        else:
+            qm, vm = q, v
+        pin.computeJointJacobiansTimeVariation(model, data, qm, vm)
+        pin.updateFramePlacements(model, data)
+        pin.crba(model, data, qm)
+        pin.nonLinearEffects(model, data, qm, vm)
+        if self._need_com:
+            pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
+            pin.centerOfMass(model, data, qm, vm, False)
+        M = self.M
+        M[:] = data.M
+        flat = M.reshape(-1)
+        flat[self._il] = flat[self._iu]  # crba fills the upper triangle only
+        if self._S is None:
+            self.h[:] = data.nle
+        else:
+            np.dot(self._S.T, M @ self._S, out=M)
+            np.dot(self._S.T, data.nle, out=self.h)
+        self.updates += 1
+
+    # ----------------------------------------------------- cached readers
+    def _map(self, J: np.ndarray) -> np.ndarray:
+        return J if self._S is None else J @ self._S
+
+    def placement(self, frame_id: int) -> pin.SE3:
+        """World placement of a frame at the last update."""
+        return self.data.oMf[frame_id]
+
+    def frame_jacobian(self, frame_id: int) -> np.ndarray:
+        """Frame Jacobian (6, nv), world-aligned at the frame origin: rows
+        ``[linear; angular]``, [m/rad] and [-]; control coordinates."""
+        return self._map(pin.getFrameJacobian(self.model, self.data, frame_id, _LWA))
+
+    def frame_jacobian_dot(self, frame_id: int) -> np.ndarray:
+        """Time derivative of :meth:`frame_jacobian` at the last ``(q, v)``."""
+        return self._map(
+            pin.getFrameJacobianTimeVariation(self.model, self.data, frame_id, _LWA)
+        )
+
+    def com(self) -> np.ndarray:
+        """Centre of mass in the world [m] (call :meth:`require_com` first)."""
+        return self.data.com[0]
+
+    def com_jacobian(self) -> np.ndarray:
+        """Centre-of-mass Jacobian (3, nv) (call :meth:`require_com` first)."""
+        return self._map(self.data.Ag[:3] / self.data.mass[0])
+
+    def com_jacobian_dot(self) -> np.ndarray:
+        """Time derivative of :meth:`com_jacobian` (3, nv)."""
+        return self._map(self.data.dAg[:3] / self.data.mass[0])
+
+    # -------------------------------------------------------- dynamics
+    def forward_dynamics(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+    ) -> np.ndarray:
+        """Joint accelerations by Pinocchio's ABA (control coordinates)."""
+        qm, vm = self.to_model(q, v)
+        a = pin.aba(self.model, self.data_sim, qm, vm, self.torque_to_model(tau))
+        return a if self._S is None else self._S_inv @ a
+
+    def inverse_dynamics(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray
+    ) -> np.ndarray:
+        """Torques by Pinocchio's RNEA (control coordinates)."""
+        qm, vm = self.to_model(q, v)
+        am = a if self._S is None else self._S @ a
+        return self.torque_from_model(pin.rnea(self.model, self.data_sim, qm, vm, am))
+
+    @property
+    def data_sim(self) -> pin.Data:
+        """A second Pinocchio data for the simulator, so that it never overwrites
+        the controller's cache."""
+        if not hasattr(self, "_data_sim"):
+            self._data_sim = self.model.createData()
+        return self._data_sim
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv})"
+
+
+# --------------------------------------------------------------------------- #
+# loading
+# --------------------------------------------------------------------------- #
+def _find_spec(spec: str | os.PathLike) -> tuple[Path, str, list[Path]]:
+    """Resolve a robot spec to (urdf path, name, package dirs)."""
+    text = os.fspath(spec)
+    path = Path(text).expanduser()
+    share = _erd_share()
+    erd_dirs = [share.parent, share / "robots"] if share is not None else []
+    if path.suffix.lower() in (".urdf", ".xml") or os.sep in text or path.exists():
+        if not path.is_file():
+            raise ModelError(f"{path}: no such URDF file")
+        return path.resolve(), path.stem, [path.parent.resolve(), *erd_dirs]
+    bundled = _bundled_dir() / text / f"{text}.urdf"
+    if bundled.is_file():
+        return bundled, text, [bundled.parent]
+    if share is not None and text in _ERD_ROBOTS:
+        p = share / "robots" / _ERD_ROBOTS[text]
+        if p.is_file():
+            return p, text, erd_dirs
+    known = list(bundled_robots()) + list(example_robot_names())
+    raise RobotNotFound(
+        f"unknown robot {text!r}: not a file, a bundled model or an example-robot-data "
+        f"robot{_did_you_mean(text, known)} (known: {', '.join(known)})",
+        name=text,
+        candidates=tuple(_close(text, known)),
+    )
+
+
+def load_robot(
+    spec: str | os.PathLike,
+    *,
+    locked_joints: Sequence[str] = (),
+    locked_positions: dict[str, float] | None = None,
+    package_dirs: Sequence[str | os.PathLike] = (),
+    floating_base: bool = False,
+    gravity: bool = True,
+    geometry: bool = True,
+    actuator_map: ActuatorMap | dict | None = None,
+) -> Robot:
+    """Load a robot from a URDF path, a bundled name or an example-robot-data name.
+
+    Args:
+        spec: A URDF file path, a bundled model name (see :func:`bundled_robots`) or
+            an example-robot-data name (see :func:`example_robot_names`).
+        locked_joints: Joints to remove by locking them (Pinocchio reduced model),
+            e.g. the Panda's ``("panda_finger_joint1", "panda_finger_joint2")``.
+        locked_positions: Positions [rad] or [m] at which to lock joints (default:
+            the neutral configuration).
+        package_dirs: Extra folders for ``package://`` mesh URIs.
+        floating_base: Attach a free-flyer root joint (papc's controller needs a
+            fixed base and rejects such a robot; useful for inspection).
+        gravity: Whether the dynamics include gravity.
+        geometry: Load visual and collision geometry (needed for meshcat).
+        actuator_map: A linear actuator map (or its dict form); the bundled models
+            ship theirs (``<name>/actuators.toml``).
+
+    Returns:
+        The robot, with its cache filled at the neutral configuration.
+
+    Raises:
+        RobotNotFound: If ``spec`` is neither a file nor a known name.
+        ModelError: If the URDF is missing, malformed, references a missing mesh,
+            has no inertia where one is needed, or the actuator map is invalid.
+        JointNotFound: If a joint to lock does not exist.
+    """
+    path, name, dirs = _find_spec(spec)
+    dirs = [Path(p) for p in package_dirs] + dirs
+    _validate_urdf(path, dirs, check_meshes=geometry)
+    root = pin.JointModelFreeFlyer() if floating_base else None
+    try:
+        if geometry:
+            args = (str(path), [str(d) for d in dirs])
+            if root is not None:
+                model, cmodel, vmodel = pin.buildModelsFromUrdf(*args, root)
+            else:
+                model, cmodel, vmodel = pin.buildModelsFromUrdf(*args)
+        else:
+            model = (
+                pin.buildModelFromUrdf(str(path), root)
+                if root is not None
+                else pin.buildModelFromUrdf(str(path))
+            )
+            cmodel = vmodel = None
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"{path}: Pinocchio could not build the model: {exc}") from exc
+    if model.nv == 0:
+        raise ModelError(f"{path}: the model has no moving joint")
+    if locked_joints:
+        model, vmodel, cmodel = _lock(
+            model, vmodel, cmodel, locked_joints, locked_positions
+        )
+    amap: ActuatorMap | None
+    if isinstance(actuator_map, ActuatorMap):
+        amap = actuator_map
+    elif isinstance(actuator_map, dict):
+        amap = ActuatorMap.from_dict(actuator_map, model)
+    else:
+        amap = None
+        side = path.parent / "actuators.toml"
+        if (
+            path.parent.parent == _bundled_dir()
+            and side.is_file()
+            and not locked_joints
+        ):
+            with open(side, "rb") as fh:
+                amap = ActuatorMap.from_dict(tomllib.load(fh), model, str(side))
+    robot = Robot(
+        model,
+        visual_model=vmodel,
+        collision_model=cmodel,
+        name=name,
+        urdf_path=path,
+        actuator_map=amap,
+        package_dirs=dirs,
+        gravity=gravity,
+    )
+    _check_inertia(robot, path)
+    return robot
+
+
+def _lock(model, vmodel, cmodel, locked, positions):
+    names = list(model.names)[1:]
+    ids = []
+    for jn in locked:
+        if not isinstance(jn, str) or not model.existJointName(jn):
+            raise JointNotFound(
+                f"cannot lock joint {jn!r}: no such joint in the model"
+                + _did_you_mean(str(jn), names),
+                name=str(jn),
+                candidates=tuple(_close(str(jn), names)),
+            )
+        ids.append(model.getJointId(jn))
+    q0 = pin.neutral(model)
+    for jn, val in (positions or {}).items():
+        if jn not in locked:
+            raise ParameterError(
+                f"locked_positions: joint {jn!r} is not in locked_joints {list(locked)}"
+            )
+        j = model.joints[model.getJointId(jn)]
+        if j.nq != 1:
+            raise ParameterError(f"locked_positions: joint {jn!r} is not a 1-DOF joint")
+        q0[j.idx_q] = float(val)
+    if vmodel is not None and cmodel is not None:
+        model_r, (cm, vm) = pin.buildReducedModel(model, [cmodel, vmodel], ids, q0)
+        return model_r, vm, cm
+    return pin.buildReducedModel(model, ids, q0), None, None
+
+
+def _check_inertia(robot: Robot, path: Path) -> None:
+    try:
+        np.linalg.cholesky(robot.M)
+    except np.linalg.LinAlgError:
+        bare = [
+            robot.model.names[i]
+            for i in range(1, robot.model.njoints)
+            if robot.model.inertias[i].mass == 0
+            and np.allclose(robot.model.inertias[i].inertia, 0)
+        ]
+        raise ModelError(
+            f"{path}: the mass matrix is singular at the neutral configuration: "
+            f"expected an <inertial> with mass and inertia for every moving link; "
+            f"joints whose child link has none: {bare}"
+        ) from None

@@ -1,0 +1,48 @@
+"""Small SO(3) helpers for the orientation tasks (pure numpy).
+
+Pinocchio gives ``log3`` and its Jacobian ``Jlog3`` (the inverse right Jacobian,
+``d log3(R)/dt = Jlog3(R) w_body``); the orientation tasks also need the time
+derivative of ``Jlog3``, which no library provides, so it is written here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """The cross-product matrix ``[w]x`` of a 3-vector."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _c_and_dc_over_theta(theta: float) -> tuple[float, float]:
+    """``c(t) = 1/t^2 - (1 + cos t)/(2 t sin t)`` and ``c'(t)/t``, stable near 0."""
+    if theta < 1e-2:
+        t2 = theta * theta
+        return 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0, 1.0 / 360.0 + t2 / 7560.0
+    half = 0.5 * theta
+    cot = np.cos(half) / np.sin(half)
+    c = 1.0 / theta**2 - cot / (2.0 * theta)
+    dc = (
+        -2.0 / theta**3
+        + cot / (2.0 * theta**2)
+        + 1.0 / (4.0 * theta * np.sin(half) ** 2)
+    )
+    return c, dc / theta
+
+
+def jlog3(r: np.ndarray) -> np.ndarray:
+    """``Jlog3`` from the rotation vector ``r`` (same as ``pinocchio.Jlog3``)."""
+    theta = float(np.linalg.norm(r))
+    c, _ = _c_and_dc_over_theta(theta)
+    A = skew(r)
+    return np.eye(3) + 0.5 * A + c * (A @ A)
+
+
+def jlog3_dot(r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
+    """Time derivative of :func:`jlog3` along ``r(t)`` with velocity ``r_dot``."""
+    theta = float(np.linalg.norm(r))
+    c, dc_over_t = _c_and_dc_over_theta(theta)
+    A = skew(r)
+    Ad = skew(r_dot)
+    return 0.5 * Ad + dc_over_t * float(r @ r_dot) * (A @ A) + c * (Ad @ A + A @ Ad)

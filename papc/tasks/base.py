@@ -1,0 +1,156 @@
+"""The task base class: a map from the robot's state to task coordinates.
+
+A task of dimension ``m`` gives, at the state of the robot's last
+:meth:`~papc.robot.Robot.update`, its value ``x`` (m,), its Jacobian ``J``
+(m, nv) with ``dx/dt = J v`` exactly, the time derivative ``dJ/dt`` (m, nv) and
+the drift ``dJ/dt v`` (m,). Tasks read the robot's cache and never recompute it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..exceptions import ParameterError, PapcError
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+
+__all__ = ["Task", "TaskValue"]
+
+_AXES = "xyz"
+
+
+def parse_axes(axes: str, name: str = "axes") -> tuple[int, ...]:
+    """Indices of a selection of ``"x"``, ``"y"``, ``"z"`` (e.g. ``"xy"`` -> (0, 1)).
+
+    Raises:
+        ParameterError: If the selection is empty, repeats an axis or has another
+            letter.
+    """
+    if not isinstance(axes, str) or not axes:
+        raise ParameterError(
+            f"{name}: expected a non-empty subset of 'xyz', got {axes!r}"
+        )
+    if any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
+        raise ParameterError(
+            f"{name}: expected a subset of 'xyz' without repeats, got {axes!r}"
+        )
+    return tuple(sorted(_AXES.index(a) for a in axes))
+
+
+@dataclass(frozen=True)
+class TaskValue:
+    """A task's quantities at one state.
+
+    Attributes:
+        value: Task coordinates x (m,), in the task's units.
+        jacobian: J (m, nv), ``dx/dt = J v``.
+        jacobian_dot: dJ/dt (m, nv).
+        drift: ``dJ/dt v`` (m,).
+    """
+
+    value: np.ndarray
+    jacobian: np.ndarray
+    jacobian_dot: np.ndarray
+    drift: np.ndarray
+
+
+class Task(ABC):
+    """Base class of every task.
+
+    Subclasses set :attr:`dim` and :attr:`labels` when bound and implement
+    :meth:`_bind` (resolve frames and joints on the robot) and :meth:`fill`.
+
+    Attributes:
+        name: A label for logs and messages.
+        dim: Number of task coordinates (known once bound).
+        labels: One label per coordinate (e.g. ``("x", "y")``).
+        units: One unit per coordinate (e.g. ``("m", "m")``).
+    """
+
+    dim: int = 0
+    labels: tuple[str, ...] = ()
+    units: tuple[str, ...] = ()
+
+    def __init__(self, name: str | None = None) -> None:
+        self.name = name or type(self).__name__
+        self._robot: Robot | None = None
+
+    # ------------------------------------------------------------------ binding
+    def bind(self, robot: Robot) -> Task:
+        """Resolve the task's frames and joints on ``robot``; return ``self``.
+
+        Raises:
+            FrameNotFound: If a frame name does not exist (close matches listed).
+            JointNotFound: If a joint name does not exist.
+            PapcError: If the task is already bound to another robot.
+        """
+        if self._robot is not None and self._robot is not robot:
+            raise PapcError(
+                f"task {self.name!r} is already bound to {self._robot.name}"
+            )
+        self._bind(robot)
+        self._robot = robot
+        return self
+
+    @property
+    def robot(self) -> Robot:
+        """The robot the task is bound to.
+
+        Raises:
+            PapcError: If the task is not bound yet.
+        """
+        if self._robot is None:
+            raise PapcError(
+                f"task {self.name!r} is not bound to a robot: call bind(robot)"
+            )
+        return self._robot
+
+    @abstractmethod
+    def _bind(self, robot: Robot) -> None:
+        """Resolve names on ``robot``, set :attr:`dim`, :attr:`labels`, :attr:`units`."""
+
+    # ----------------------------------------------------------------- per tick
+    @abstractmethod
+    def fill(self, x: np.ndarray, J: np.ndarray, J_dot: np.ndarray) -> None:
+        """Write value, Jacobian and its time derivative into the given views.
+
+        The hot path of a tick: no checks, no allocation beyond Pinocchio's.
+
+        Args:
+            x: Output (dim,).
+            J: Output (dim, nv).
+            J_dot: Output (dim, nv).
+        """
+
+    def evaluate(self) -> TaskValue:
+        """All the task's quantities at the robot's last update."""
+        robot = self.robot
+        x = np.zeros(self.dim)
+        J = np.zeros((self.dim, robot.nv))
+        Jd = np.zeros((self.dim, robot.nv))
+        self.fill(x, J, Jd)
+        return TaskValue(value=x, jacobian=J, jacobian_dot=Jd, drift=Jd @ robot.v)
+
+    def value(self) -> np.ndarray:
+        """Task coordinates x (dim,) at the robot's last update."""
+        return self.evaluate().value
+
+    def jacobian(self) -> np.ndarray:
+        """Task Jacobian J (dim, nv) at the robot's last update."""
+        return self.evaluate().jacobian
+
+    def jacobian_dot(self) -> np.ndarray:
+        """Time derivative dJ/dt (dim, nv) at the robot's last update."""
+        return self.evaluate().jacobian_dot
+
+    def drift(self) -> np.ndarray:
+        """The drift ``dJ/dt v`` (dim,) at the robot's last update."""
+        return self.evaluate().drift
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, dim={self.dim})"

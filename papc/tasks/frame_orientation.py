@@ -1,0 +1,104 @@
+"""Orientation of a frame as a rotation vector relative to a fixed reference [rad]."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from .._checks import as_matrix
+from ..exceptions import ParameterError
+from ._so3 import jlog3, jlog3_dot
+from .base import Task, parse_axes
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+
+__all__ = ["FrameOrientation", "check_rotation"]
+
+
+def check_rotation(R: object, name: str) -> np.ndarray:
+    """Return ``R`` as a 3x3 rotation matrix.
+
+    Raises:
+        ShapeError: If it is not 3x3.
+        NonFiniteError: If it holds NaN or infinity.
+        ParameterError: If it is not orthonormal with determinant +1.
+    """
+    R = as_matrix(R, (3, 3), name)
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+        raise ParameterError(f"{name}: expected a rotation matrix (R^T R = I, det = 1)")
+    return R
+
+
+class FrameOrientation(Task):
+    """Orientation of a frame as the rotation vector ``log3(R_ref^T R)`` [rad].
+
+    A true 3-D coordinate (the PASF and eq. (31) act on coordinates): the
+    rotation vector of the frame's orientation ``R`` relative to a fixed reference
+    ``R_ref``. Its Jacobian is exact, ``J = Jlog3 R^T J_w`` (``J_w`` the world
+    angular Jacobian), so ``dx/dt = J v``. The coordinate is smooth while the
+    rotation from the reference stays below pi; choose the reference near the
+    working orientation.
+
+    Args:
+        frame: URDF frame name.
+        axes: Which rotation-vector components to control (default ``"xyz"``).
+        reference: The reference orientation (3x3 rotation, world frame). Default:
+            the frame's orientation when the task is bound (the robot's last
+            update).
+        robot: Bind at once to this robot.
+        name: Label.
+
+    Raises:
+        ParameterError: If ``axes`` is invalid or ``reference`` is not a rotation.
+        FrameNotFound: If bound and the frame does not exist.
+    """
+
+    def __init__(
+        self,
+        frame: str,
+        *,
+        axes: str = "xyz",
+        reference: np.ndarray | None = None,
+        robot: Robot | None = None,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name or f"{frame} orientation")
+        self.frame = frame
+        self.axes = parse_axes(axes)
+        self.dim = len(self.axes)
+        self.labels = tuple("r" + "xyz"[i] for i in self.axes)
+        self.units = ("rad",) * self.dim
+        self.reference = (
+            None if reference is None else check_rotation(reference, "reference")
+        )
+        if robot is not None:
+            self.bind(robot)
+
+    def _bind(self, robot: Robot) -> None:
+        self.frame_id = robot.frame_id(self.frame)
+        if self.reference is None:
+            self.reference = robot.data.oMf[self.frame_id].rotation.copy()
+        self._rows = np.array(self.axes)
+
+    def fill(self, x: np.ndarray, J: np.ndarray, J_dot: np.ndarray) -> None:
+        """Write value, Jacobian and its time derivative (see :class:`Task`)."""
+        robot = self._robot
+        R = robot.data.oMf[self.frame_id].rotation
+        Jw = robot.frame_jacobian(self.frame_id)[3:]
+        dJw = robot.frame_jacobian_dot(self.frame_id)[3:]
+        r = pin.log3(self.reference.T @ R)
+        Jl = jlog3(r)
+        RtJw = R.T @ Jw
+        Jr = Jl @ RtJw
+        w = Jw @ robot.v  # world angular velocity
+        r_dot = Jr @ robot.v
+        # d(R^T)/dt X = -R^T (w x X)
+        dRt_Jw = -R.T @ np.cross(w, Jw, axis=0)
+        Jd = jlog3_dot(r, r_dot) @ RtJw + Jl @ (dRt_Jw + R.T @ dJw)
+        rows = self._rows
+        x[:] = r[rows]
+        J[:] = Jr[rows]
+        J_dot[:] = Jd[rows]

@@ -1,0 +1,1 @@
+"""Bundled robot models (URDF files); see each folder\x27s README."""
