@@ -40,7 +40,9 @@ def as_vector(value: object, size: int | None, name: str) -> np.ndarray:
     return arr
 
 
-def as_matrix(value: object, shape: tuple[int | None, int | None], name: str) -> np.ndarray:
+def as_matrix(
+    value: object, shape: tuple[int | None, int | None], name: str
+) -> np.ndarray:
     """Return ``value`` as a finite float64 matrix of the given shape.
 
     Args:

@@ -1,0 +1,744 @@
+"""The prioritized, periodic/aperiodic-separated torque controller.
+
+One control tick (``Controller.step``), in the paper's words (sections II-III):
+
+1. ``Robot.update(q, v)``: one Pinocchio pass.
+2. Each level's tasks give ``x_i``, ``J_i`` and ``dJ_i/dt`` (several tasks in a
+   level stack their rows).
+3. The k-level null-space projection (:mod:`papc.priority`): ``Jbar_i``,
+   ``Gamma``, ``Gamma^+``, ``dGamma/dt``, the remaining null space ``N_{k+1}``.
+4. The prioritized coordinates ``zbar`` by eq. (31), integrated with the exact
+   increments of the higher levels' coordinates, and ``zbar_dot = Gamma v`` (32).
+5. Per separated level, the PASF splits ``[zbar_i; zbar_dot_i]`` into periodic
+   and aperiodic parts (35b).
+6. The PD law (29) per level gives ``zdd_ref``: periodic gains on the periodic
+   part, aperiodic gains on the aperiodic part (a conventional level has one set
+   of gains on the whole ``zbar_i``). By default the commands' accelerations are
+   fed forward (the paper's (29) has no feed-forward; set ``feedforward=False``
+   for the paper's law).
+7. ``qdd = Gamma^+ (zdd_ref - dGamma/dt v) + N_{k+1} a_null`` and
+   ``tau = M qdd + h`` (the general form of (23)-(24), with ``h = C v + g``).
+   ``a_null`` is the null-space term: joint damping by default, or a posture.
+
+Path dependence of eq. (31): ``zbar_i - x_i`` for ``i > 1`` is an integral along
+the path. After a disturbance the robot may come back to the same ``x_i`` with a
+different ``zbar_i``; the controller then regulates ``zbar_i``, not ``x_i``. This
+is the paper's method; :meth:`Controller.reset` restarts the integral.
+
+Start-up (the paper's ``t < 0``): with ``separation_start=t_s``, the separated
+levels run the conventional law (periodic gains on the whole ``zbar_i`` toward the
+sum of both commands) until ``t_s``; their PASF starts one period earlier in
+``"passthrough"`` mode so that its delay line holds one period of the signal when
+the separated law starts, with no jump in torque beyond what the commands imply.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import priority
+from ._checks import as_vector, gain_vector, positive
+from .commands import Command, as_command
+from .exceptions import (
+    ModelError,
+    ParameterError,
+    RankLossWarning,
+    SaturationWarning,
+    TaskStackError,
+)
+from .pasf import PASF
+from .tasks.base import Task
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+__all__ = [
+    "ControlResult",
+    "Controller",
+    "Gains",
+    "JointDamping",
+    "Level",
+    "LevelResult",
+    "Posture",
+]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """PD gains of a task-space acceleration law.
+
+    Attributes:
+        kp: Stiffness [1/s^2], a scalar or one per task coordinate.
+        kv: Damping [1/s], a scalar or one per task coordinate.
+    """
+
+    kp: float | Sequence[float] | np.ndarray
+    kv: float | Sequence[float] | np.ndarray
+
+    def vectors(self, dim: int, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(kp, kv)`` as vectors of length ``dim``.
+
+        Raises:
+            ShapeError: If a sequence has the wrong length.
+            NonFiniteError: If a gain is NaN or infinite.
+            ParameterError: If a gain is negative.
+        """
+        return gain_vector(self.kp, dim, f"{name}.kp"), gain_vector(self.kv, dim, f"{name}.kv")
+
+
+def _as_gains(value: object, name: str) -> Gains:
+    if isinstance(value, Gains):
+        return value
+    if isinstance(value, dict) and set(value) == {"kp", "kv"}:
+        return Gains(value["kp"], value["kv"])
+    if isinstance(value, (tuple, list)) and len(value) == 2:
+        return Gains(value[0], value[1])
+    raise ParameterError(f"{name}: expected Gains(kp, kv) or (kp, kv), got {value!r}")
+
+
+class Level:
+    """One priority level: its tasks, gains, commands and (if separated) PASF.
+
+    A conventional (unseparated) level takes ``gains`` and ``command``. A
+    separated level takes ``periodic`` and ``aperiodic`` gains, a PASF
+    (``period`` [s] and ``rho`` [rad/s]) and ``periodic_command`` /
+    ``aperiodic_command``. A separated level with equal periodic and aperiodic
+    gains gives exactly the conventional torques.
+
+    Commands are :class:`~papc.commands.Command` objects, constants (numbers or
+    sequences) or callables ``t -> value`` / ``(value, velocity[, acceleration])``.
+
+    Args:
+        tasks: One task or a sequence of tasks (their rows stack, in order).
+        gains: Gains of a conventional level.
+        command: Command of a conventional level (default: zero).
+        periodic: Gains on the periodic part of a separated level.
+        aperiodic: Gains on the aperiodic part of a separated level.
+        period: PASF period Pi [s] of a separated level.
+        rho: PASF separation frequency [rad/s] of a separated level.
+        periodic_command: Command for the periodic part (default: zero).
+        aperiodic_command: Command for the aperiodic part (default: zero).
+        pasf_start: PASF start mode (``"passthrough"``, ``"hold"`` or ``"zero"``).
+        feedforward: Add the commands' accelerations to ``zdd_ref`` (default True).
+        name: Label (default: the task names).
+
+    Raises:
+        ParameterError: If the level mixes conventional and separated arguments,
+            lacks gains, or has an invalid period or rho.
+        TaskStackError: If there is no task or a task appears twice.
+    """
+
+    def __init__(
+        self,
+        tasks: Task | Sequence[Task],
+        *,
+        gains: Gains | tuple | None = None,
+        command: object = None,
+        periodic: Gains | tuple | None = None,
+        aperiodic: Gains | tuple | None = None,
+        period: float | None = None,
+        rho: float | None = None,
+        periodic_command: object = None,
+        aperiodic_command: object = None,
+        pasf_start: str = "passthrough",
+        feedforward: bool = True,
+        name: str | None = None,
+    ) -> None:
+        self.tasks: tuple[Task, ...] = (tasks,) if isinstance(tasks, Task) else tuple(tasks)
+        if not self.tasks:
+            raise TaskStackError("tasks: expected at least one task in a level, got none")
+        for t in self.tasks:
+            if not isinstance(t, Task):
+                raise TaskStackError(f"tasks: expected Task objects, got {type(t).__name__}")
+        if len({id(t) for t in self.tasks}) != len(self.tasks):
+            raise TaskStackError("tasks: the same task object appears twice in a level")
+        self.name = name or " + ".join(t.name for t in self.tasks)
+        separated_args = (periodic, aperiodic, period, rho, periodic_command, aperiodic_command)
+        self.separated = any(a is not None for a in separated_args)
+        if self.separated:
+            if gains is not None or command is not None:
+                raise ParameterError(
+                    f"level {self.name!r}: expected either gains/command (conventional) "
+                    "or periodic/aperiodic gains with a PASF (separated), got both"
+                )
+            if periodic is None or aperiodic is None:
+                raise ParameterError(
+                    f"level {self.name!r}: a separated level needs both periodic and "
+                    "aperiodic gains"
+                )
+            if period is None or rho is None:
+                raise ParameterError(
+                    f"level {self.name!r}: a separated level needs a PASF period and rho"
+                )
+            self.period = positive(period, f"level {self.name!r}: period")
+            self.rho = positive(rho, f"level {self.name!r}: rho")
+            self.periodic = _as_gains(periodic, f"level {self.name!r}: periodic")
+            self.aperiodic = _as_gains(aperiodic, f"level {self.name!r}: aperiodic")
+        else:
+            if gains is None:
+                raise ParameterError(
+                    f"level {self.name!r}: expected gains=Gains(kp, kv) for a "
+                    "conventional level, or periodic/aperiodic gains for a separated one"
+                )
+            self.periodic = self.aperiodic = _as_gains(gains, f"level {self.name!r}: gains")
+            self.period = self.rho = None
+        self.gains = None if self.separated else self.periodic
+        self._command_specs = (command, periodic_command, aperiodic_command)
+        if pasf_start not in ("passthrough", "hold", "zero"):
+            raise ParameterError(
+                f"level {self.name!r}: pasf_start: expected 'passthrough', 'hold' or "
+                f"'zero', got {pasf_start!r}"
+            )
+        self.pasf_start = pasf_start
+        self.feedforward = bool(feedforward)
+
+    @property
+    def dim(self) -> int:
+        """Number of task coordinates of the level (tasks must be bound)."""
+        return sum(t.dim for t in self.tasks)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Coordinate labels, e.g. ``("upper_tip x", ...)``."""
+        return tuple(f"{t.name} {lab}" for t in self.tasks for lab in t.labels)
+
+    def __repr__(self) -> str:
+        kind = "separated" if self.separated else "conventional"
+        return f"Level({self.name!r}, {kind}, tasks={len(self.tasks)})"
+
+
+@dataclass(frozen=True)
+class JointDamping:
+    """Default null-space term: ``a_null = -kv v``, projected by ``N_{k+1}``.
+
+    Attributes:
+        kv: Joint damping [1/s], a scalar or one per joint.
+    """
+
+    kv: float | Sequence[float] = 1.0
+
+
+@dataclass(frozen=True)
+class Posture:
+    """Null-space posture term: ``a_null = kp (q_ref - q) - kv v``, projected by
+    ``N_{k+1}`` so that it never disturbs a level.
+
+    Attributes:
+        kp: Stiffness [1/s^2], scalar or per joint.
+        kv: Damping [1/s], scalar or per joint.
+        q_ref: Reference configuration (control coordinates); None uses the
+            configuration of the first tick.
+    """
+
+    kp: float | Sequence[float] = 25.0
+    kv: float | Sequence[float] = 10.0
+    q_ref: Sequence[float] | np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class LevelResult:
+    """One level's quantities at a tick (arrays of the level's dimension).
+
+    Attributes:
+        name: Level label.
+        separated: Whether the level separates periodic and aperiodic parts.
+        x: Task values.
+        zbar: Prioritized coordinates, eq. (31).
+        zbar_dot: Their velocity, ``Gamma v`` (32).
+        periodic: Periodic part of ``zbar`` (``zbar`` itself for a conventional
+            level).
+        aperiodic: Aperiodic part (zeros for a conventional level).
+        periodic_command: Periodic (or the whole) command value.
+        aperiodic_command: Aperiodic command value (zeros if none).
+        zdd_ref: Commanded prioritized acceleration.
+        diagnostics: Rank and conditioning of the level.
+    """
+
+    name: str
+    separated: bool
+    x: np.ndarray
+    zbar: np.ndarray
+    zbar_dot: np.ndarray
+    periodic: np.ndarray
+    aperiodic: np.ndarray
+    periodic_command: np.ndarray
+    aperiodic_command: np.ndarray
+    zdd_ref: np.ndarray
+    diagnostics: priority.LevelDiagnostics
+
+
+@dataclass(frozen=True)
+class ControlResult:
+    """The output of one control tick.
+
+    Attributes:
+        t: Time [s].
+        tau: Joint torques [N m] / forces [N] (control coordinates), after
+            saturation.
+        qdd: Joint accelerations the law asks for.
+        tau_unsaturated: Torques before saturation.
+        saturated: Whether any torque was clipped.
+        separation_active: Whether the separated law ran (False during start-up).
+        x, zbar, zbar_dot, periodic, aperiodic, zdd_ref: All levels stacked.
+        levels: Per-level results.
+    """
+
+    t: float
+    tau: np.ndarray
+    qdd: np.ndarray
+    tau_unsaturated: np.ndarray
+    saturated: bool
+    separation_active: bool
+    x: np.ndarray
+    zbar: np.ndarray
+    zbar_dot: np.ndarray
+    periodic: np.ndarray
+    aperiodic: np.ndarray
+    zdd_ref: np.ndarray
+    levels: tuple[LevelResult, ...]
+
+    @property
+    def rank_deficient(self) -> bool:
+        """True if any level lost rank at this tick."""
+        return any(lv.diagnostics.rank_deficient for lv in self.levels)
+
+
+class Controller:
+    """Torque controller: a robot and a stack of priority levels.
+
+    Args:
+        robot: The robot (fixed base).
+        levels: Priority levels, highest first. Their dimensions must add up to at
+            most ``robot.nv``.
+        dt: Control period T [s]; the PASF delay is ``period / dt`` samples.
+        null_space: The null-space term, :class:`JointDamping` (default,
+            ``kv = 1``) or :class:`Posture`; unused when the levels fill all the
+            degrees of freedom.
+        separation_start: Time [s] at which the separated law starts (the
+            conventional law runs before, while the PASFs fill); None starts it at
+            once, each PASF in its own start mode.
+        damping: Damped-least-squares factor for the projection (0: exact).
+        torque_limit: Per-joint torque limits [N m]/[N] (True: the robot's effort
+            limits; None: no saturation).
+
+    Raises:
+        ModelError: If the robot has a floating base.
+        TaskStackError: If the dimensions add up to more than ``robot.nv``, there is
+            no level, or a task appears in two levels.
+        ParameterError: If ``dt`` is not positive and finite or larger than a
+            period, or a gain, command or limit is invalid.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        levels: Sequence[Level],
+        dt: float,
+        *,
+        null_space: JointDamping | Posture | None = None,
+        separation_start: float | None = None,
+        damping: float = 0.0,
+        torque_limit: object = None,
+    ) -> None:
+        if not robot.is_fixed_base:
+            raise ModelError(
+                f"{robot.name}: expected a fixed-base robot, got a floating base "
+                "(papc's torque law needs every degree of freedom actuated)"
+            )
+        self.robot = robot
+        self.levels = tuple(levels)
+        if not self.levels:
+            raise TaskStackError("levels: expected at least one level, got none")
+        for lv in self.levels:
+            if not isinstance(lv, Level):
+                raise TaskStackError(f"levels: expected Level objects, got {type(lv).__name__}")
+        all_tasks = [t for lv in self.levels for t in lv.tasks]
+        if len({id(t) for t in all_tasks}) != len(all_tasks):
+            raise TaskStackError("levels: the same task object appears in two levels")
+        self.dt = positive(dt, "dt")
+        for t in all_tasks:
+            t.bind(robot)
+        dims = [lv.dim for lv in self.levels]
+        n = robot.nv
+        if sum(dims) > n:
+            raise TaskStackError(
+                f"task dimensions add up to {sum(dims)} ({' + '.join(map(str, dims))}), "
+                f"expected at most n = {n} for {robot.name}"
+            )
+        self.n = n
+        self.m = m = sum(dims)
+        self.dims = tuple(dims)
+        offs = np.concatenate([[0], np.cumsum(dims)]).astype(int)
+        self.slices = tuple(slice(int(offs[i]), int(offs[i + 1])) for i in range(len(dims)))
+        self.damping = positive(damping, "damping", allow_zero=True)
+        self.separation_start = None if separation_start is None else float(separation_start)
+        if self.separation_start is not None and not np.isfinite(self.separation_start):
+            raise ParameterError(f"separation_start: expected a finite time, got {separation_start}")
+        # gains, commands, filters
+        self._kpp = np.zeros(m)
+        self._kpv = np.zeros(m)
+        self._kap = np.zeros(m)
+        self._kav = np.zeros(m)
+        self._ff = np.zeros(m)
+        self._pasf: list[PASF | None] = []
+        self._cmd: list[tuple[Command, Command]] = []
+        for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
+            tag = f"levels[{i}]"
+            d = lv.dim
+            self._kpp[sl], self._kpv[sl] = lv.periodic.vectors(d, f"{tag}.periodic")
+            self._kap[sl], self._kav[sl] = lv.aperiodic.vectors(d, f"{tag}.aperiodic")
+            self._ff[sl] = 1.0 if lv.feedforward else 0.0
+            c, pc, ac = lv._command_specs
+            if lv.separated:
+                if self.dt > lv.period:
+                    raise ParameterError(
+                        f"{tag}: dt = {self.dt} s: expected dt <= the PASF period "
+                        f"{lv.period} s"
+                    )
+                self._pasf.append(
+                    PASF(
+                        lv.period,
+                        lv.rho,
+                        self.dt,
+                        2 * d,
+                        start="passthrough" if self.separation_start is not None else lv.pasf_start,
+                    )
+                )
+                pcmd = as_command(0.0 if pc is None else pc, d, f"{tag}.periodic_command")
+                acmd = as_command(0.0 if ac is None else ac, d, f"{tag}.aperiodic_command")
+            else:
+                self._pasf.append(None)
+                pcmd = as_command(0.0 if c is None else c, d, f"{tag}.command")
+                acmd = as_command(0.0, d, f"{tag}.aperiodic_command")
+            self._cmd.append((pcmd, acmd))
+        self._separated = np.array([lv.separated for lv in self.levels])
+        # null-space term
+        ns = JointDamping() if null_space is None else null_space
+        if isinstance(ns, JointDamping):
+            self._ns_kp = np.zeros(n)
+            self._ns_kv = gain_vector(ns.kv, n, "null_space.kv")
+            self._ns_qref = None
+        elif isinstance(ns, Posture):
+            self._ns_kp = gain_vector(ns.kp, n, "null_space.kp")
+            self._ns_kv = gain_vector(ns.kv, n, "null_space.kv")
+            self._ns_qref = None if ns.q_ref is None else as_vector(ns.q_ref, robot.nq, "null_space.q_ref")
+        else:
+            raise ParameterError(
+                f"null_space: expected JointDamping or Posture, got {type(ns).__name__}"
+            )
+        self.null_space = ns
+        # torque limits
+        if torque_limit is None or torque_limit is False:
+            self.torque_limit = None
+        elif torque_limit is True:
+            self.torque_limit = robot.effort_limit
+        else:
+            lim = gain_vector(torque_limit, n, "torque_limit")
+            if np.any(lim <= 0):
+                raise ParameterError(f"torque_limit: expected limits > 0, got {lim.tolist()}")
+            self.torque_limit = lim
+        # preallocated tick buffers
+        self._x = np.zeros(m)
+        self._J = np.zeros((m, n))
+        self._Jd = np.zeros((m, n))
+        self._zbar = np.zeros(m)
+        self._zbar_dot = np.zeros(m)
+        self._zp = np.zeros(m)
+        self._za = np.zeros(m)
+        self._zp_dot = np.zeros(m)
+        self._za_dot = np.zeros(m)
+        self._pc = np.zeros((3, m))  # periodic command value, velocity, acceleration
+        self._ac = np.zeros((3, m))
+        self._zdd = np.zeros(m)
+        self._task_slices = []
+        for lv, sl in zip(self.levels, self.slices):
+            o = sl.start
+            for t in lv.tasks:
+                self._task_slices.append((t, slice(o, o + t.dim)))
+                o += t.dim
+        self._rank_lost = [False] * len(self.levels)
+        self._saturation_warned = False
+        self.saturation_count = 0
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Restart the integral of eq. (31), the PASFs and the episode warnings."""
+        self._started = False
+        self._x_prev = np.zeros(self.m)
+        self._zbar[:] = 0.0
+        self._C_prev: list[np.ndarray | None] = [None] * len(self.levels)
+        self._pasf_running = [False] * len(self.levels)
+        for f in self._pasf:
+            if f is not None:
+                f.reset()
+        self._rank_lost = [False] * len(self.levels)
+        self.ticks = 0
+        self.saturation_count = 0
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Labels of all task coordinates, levels stacked."""
+        return tuple(lab for lv in self.levels for lab in lv.labels)
+
+    def pasf(self, level: int) -> PASF | None:
+        """The PASF of level ``level`` (0-based), or None for a conventional level."""
+        return self._pasf[level]
+
+    # ------------------------------------------------------------------ tick
+    def step(self, q: object, v: object, t: float) -> ControlResult:
+        """Compute the torques of one control tick.
+
+        Args:
+            q: Configuration (control coordinates), shape (nq,).
+            v: Velocity, shape (nv,).
+            t: Time [s].
+
+        Returns:
+            The torques and everything that led to them.
+
+        Raises:
+            ShapeError: If ``q`` or ``v`` has the wrong shape.
+            NonFiniteError: If ``q``, ``v`` or ``t`` is not finite.
+        """
+        q, v = self.robot.check_state(q, v)
+        t = float(t)
+        if not np.isfinite(t):
+            from .exceptions import NonFiniteError
+
+            raise NonFiniteError(f"t: expected a finite time, got {t}")
+        return self._tick(q, v, t)
+
+    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The tick without input checks and without a result object: torques only.
+
+        The hot path for a simulator or a real-time loop. The tick's other
+        quantities stay readable until the next call through :attr:`x`,
+        :attr:`zbar`, :attr:`zbar_dot`, :attr:`periodic`, :attr:`aperiodic`,
+        :attr:`zdd_ref`, :attr:`commands` and :attr:`diagnostics`.
+
+        Args:
+            q: Configuration (control coordinates), float array (nq,), unchecked.
+            v: Velocity, float array (nv,), unchecked.
+            t: Time [s].
+
+        Returns:
+            The torques (nv,) [N m]/[N], after saturation.
+        """
+        robot = self.robot
+        robot.update_unchecked(q, v)
+        X, J, Jd = self._x, self._J, self._Jd
+        for task, sl in self._task_slices:
+            task.fill(X[sl], J[sl], Jd[sl])
+        Js = [J[sl] for sl in self.slices]
+        Jds = [Jd[sl] for sl in self.slices]
+        proj = priority.project(Js, Jds, damping=self.damping, warn=False)
+        self._warn_rank(proj, t)
+        Gp = proj.Gamma_pinv
+        # eq. (32)
+        np.dot(proj.Gamma, v, out=self._zbar_dot)
+        # eq. (31) with exact increments and trapezoidal coupling
+        zbar = self._zbar
+        if not self._started:
+            zbar[:] = X
+            for i, sl in enumerate(self.slices):
+                self._C_prev[i] = J[sl] @ Gp[:, : sl.start] if i else None
+            self._started = True
+            if self._ns_qref is None and isinstance(self.null_space, Posture):
+                self._ns_qref = q.copy()
+        else:
+            dz_prev = np.empty(0)
+            for i, sl in enumerate(self.slices):
+                dx = X[sl] - self._x_prev[sl]
+                if i == 0:
+                    dz = dx
+                else:
+                    C = J[sl] @ Gp[:, : sl.start]
+                    dz = dx - 0.5 * (C + self._C_prev[i]) @ dz_prev
+                    self._C_prev[i] = C
+                zbar[sl] += dz
+                dz_prev = np.concatenate([dz_prev, dz]) if i else dz.copy()
+        self._x_prev[:] = X
+        # commands
+        for i, sl in enumerate(self.slices):
+            pcmd, acmd = self._cmd[i]
+            pcmd.evaluate_into(t, self._pc[0, sl], self._pc[1, sl], self._pc[2, sl])
+            acmd.evaluate_into(t, self._ac[0, sl], self._ac[1, sl], self._ac[2, sl])
+        # PASF split and PD law (29)
+        active = self.separation_start is None or t >= self.separation_start
+        zp, za, zpd, zad = self._zp, self._za, self._zp_dot, self._za_dot
+        zp[:] = zbar
+        zpd[:] = self._zbar_dot
+        za[:] = 0.0
+        zad[:] = 0.0
+        zdd = self._zdd
+        for i, sl in enumerate(self.slices):
+            f = self._pasf[i]
+            if f is not None:
+                start = self.separation_start
+                if start is None or t >= start - f.period - 0.5 * self.dt:
+                    xi = np.concatenate([zbar[sl], self._zbar_dot[sl]])
+                    p, _ = f.step(xi)
+                    d = sl.stop - sl.start
+                    if active:
+                        zp[sl] = p[:d]
+                        zpd[sl] = p[d:]
+                        za[sl] = zbar[sl] - zp[sl]
+                        zad[sl] = self._zbar_dot[sl] - zpd[sl]
+        pc, ac = self._pc, self._ac
+        if active:
+            zdd[:] = (
+                self._kpp * (pc[0] - zp)
+                + self._kpv * (pc[1] - zpd)
+                + self._kap * (ac[0] - za)
+                + self._kav * (ac[1] - zad)
+                + self._ff * (pc[2] + ac[2])
+            )
+        else:  # conventional law on every level, periodic gains, summed commands
+            zdd[:] = (
+                self._kpp * (pc[0] + ac[0] - zbar)
+                + self._kpv * (pc[1] + ac[1] - self._zbar_dot)
+                + self._ff * (pc[2] + ac[2])
+            )
+        # torque: qdd = Gamma^+ (zdd - dGamma v) + N_{k+1} a_null ; tau = M qdd + h
+        qdd = Gp @ (zdd - proj.Gamma_dot @ v)
+        if self.m < self.n:
+            a_null = -self._ns_kv * v
+            if self._ns_qref is not None:
+                a_null += self._ns_kp * robot.difference(q, self._ns_qref)
+            qdd += proj.N[-1] @ a_null
+        tau = robot.M @ qdd + robot.h
+        tau_raw = tau
+        saturated = False
+        if self.torque_limit is not None:
+            lim = self.torque_limit
+            if np.any(np.abs(tau) > lim):
+                saturated = True
+                tau = np.clip(tau, -lim, lim)
+                self.saturation_count += 1
+                if not self._saturation_warned:
+                    warnings.warn(
+                        f"t = {t:.4f} s: torque saturated on joints "
+                        f"{[robot.joint_names[j] for j in np.flatnonzero(np.abs(tau_raw) > lim)]}",
+                        SaturationWarning,
+                        stacklevel=3,
+                    )
+                    self._saturation_warned = True
+        self.ticks += 1
+        self._tau = tau
+        self._tau_raw = tau_raw
+        self._qdd = qdd
+        self._saturated = saturated
+        self._active = active
+        self._proj = proj
+        return tau
+
+    def _tick(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlResult:
+        tau = self.compute(q, v, t)
+        X, zbar, zp, za, zdd = self._x, self._zbar, self._zp, self._za, self._zdd
+        pc, ac = self._pc, self._ac
+        levels = []
+        for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
+            levels.append(
+                LevelResult(
+                    name=lv.name,
+                    separated=lv.separated,
+                    x=X[sl].copy(),
+                    zbar=zbar[sl].copy(),
+                    zbar_dot=self._zbar_dot[sl].copy(),
+                    periodic=zp[sl].copy(),
+                    aperiodic=za[sl].copy(),
+                    periodic_command=pc[0, sl].copy(),
+                    aperiodic_command=ac[0, sl].copy(),
+                    zdd_ref=zdd[sl].copy(),
+                    diagnostics=self._proj.diagnostics[i],
+                )
+            )
+        return ControlResult(
+            t=t,
+            tau=tau.copy(),
+            qdd=self._qdd.copy(),
+            tau_unsaturated=self._tau_raw.copy(),
+            saturated=self._saturated,
+            separation_active=self._active,
+            x=X.copy(),
+            zbar=zbar.copy(),
+            zbar_dot=self._zbar_dot.copy(),
+            periodic=zp.copy(),
+            aperiodic=za.copy(),
+            zdd_ref=zdd.copy(),
+            levels=tuple(levels),
+        )
+
+    # ------------------------------------------------- last tick's quantities
+    @property
+    def x(self) -> np.ndarray:
+        """Task values of the last tick, levels stacked (read-only view)."""
+        return self._x
+
+    @property
+    def zbar(self) -> np.ndarray:
+        """Prioritized coordinates (31) of the last tick (view)."""
+        return self._zbar
+
+    @property
+    def zbar_dot(self) -> np.ndarray:
+        """``Gamma v`` (32) of the last tick (view)."""
+        return self._zbar_dot
+
+    @property
+    def periodic(self) -> np.ndarray:
+        """Periodic part of ``zbar`` at the last tick (``zbar`` on conventional
+        levels and before the separation starts) (view)."""
+        return self._zp
+
+    @property
+    def aperiodic(self) -> np.ndarray:
+        """Aperiodic part of ``zbar`` at the last tick (view)."""
+        return self._za
+
+    @property
+    def zdd_ref(self) -> np.ndarray:
+        """Commanded prioritized accelerations of the last tick (view)."""
+        return self._zdd
+
+    @property
+    def commands(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(periodic, aperiodic)`` command values of the last tick; a
+        conventional level's command is in the first (views)."""
+        return self._pc[0], self._ac[0]
+
+    @property
+    def diagnostics(self) -> tuple[priority.LevelDiagnostics, ...]:
+        """Per-level rank diagnostics of the last tick."""
+        return self._proj.diagnostics
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last tick's torque was clipped."""
+        return self._saturated
+
+    @property
+    def separation_active(self) -> bool:
+        """Whether the last tick ran the separated law."""
+        return self._active
+
+    def _warn_rank(self, proj: priority.Projection, t: float) -> None:
+        """Warn once per episode of rank loss, per level."""
+        for i, diag in enumerate(proj.diagnostics):
+            lost = diag.rank_deficient
+            if lost and not self._rank_lost[i]:
+                warnings.warn(
+                    f"t = {t:.4f} s: level {i} ({self.levels[i].name}) lost rank: "
+                    f"rank {diag.rank} < {diag.dim}, smallest singular value "
+                    f"{diag.sigma_min:.3g}; its pseudo-inverse is truncated"
+                    + (" and damped" if diag.damped else ""),
+                    RankLossWarning,
+                    stacklevel=4,
+                )
+            self._rank_lost[i] = lost

@@ -1,0 +1,586 @@
+r"""Strict-priority null-space projection of k task Jacobians (paper, section II).
+
+Given task Jacobians :math:`J_1, \dots, J_k` (:math:`J_i` is :math:`m_i \times n`,
+level 1 has the highest priority, :math:`\sum m_i \le n`), :func:`project`
+computes the recursion of the paper:
+
+.. math::
+
+    N_1 = I, \qquad
+    N_{i+1} = N_i - \bar J_i^+ \bar J_i                        \quad (4b)
+
+    \bar J_i = J_i N_i                                          \quad (4c)
+
+    \bar J_i^+ = \bar J_i^T (\bar J_i \bar J_i^T)^{-1}          \quad (5)
+
+and stacks the levels into :math:`\Gamma = [\bar J_1; \dots; \bar J_k]`
+(:math:`m \times n`, :math:`m = \sum m_i`) and
+:math:`\Gamma^+ = [\bar J_1^+ \dots \bar J_k^+]` (:math:`n \times m`).
+:math:`N_i` is the orthogonal projector onto the joint-velocity directions that
+leave levels :math:`1..i-1` untouched; :math:`N_{k+1}` is what remains for a
+posture or damping term when :math:`\sum m_i < n`. The identities
+
+.. math::
+
+    \bar J_i \bar J_j^+ = \delta_{ij} I                         \quad (6a)
+
+    J_i \bar J_j^+ = I \ (i = j), \quad 0 \ (i < j)             \quad (6b)
+
+hold, the rows of different levels are orthogonal, so :math:`\Gamma^+` is the
+Moore-Penrose pseudo-inverse of :math:`\Gamma` and :math:`\Gamma\Gamma^+ = I`.
+:func:`identity_residuals` measures how well a result satisfies them.
+
+Time derivatives (exact, for the acceleration law (21)): with
+:math:`\dot N_1 = 0`,
+
+.. math::
+
+    \dot{\bar J}_i = \dot J_i N_i + J_i \dot N_i, \qquad
+    \dot N_{i+1} = \dot N_i - \dot{\bar J}_i^+ \bar J_i - \bar J_i^+ \dot{\bar J}_i,
+
+and, writing :math:`P = \bar J_i^+`, :math:`B = \bar J_i \bar J_i^T + \lambda^2 I`
+(:math:`\lambda` the damping, 0 for (5)), differentiating :math:`P = \bar J^T B^{-1}`
+with :math:`\dot B = \dot{\bar J} \bar J^T + \bar J \dot{\bar J}^T` gives
+
+.. math::
+
+    \dot P = (I - P \bar J)\, \dot{\bar J}^T B^{-1} - P \dot{\bar J} P .
+
+For a level whose rank :math:`r < m_i` is truncated (below) the derivative of the
+pseudo-inverse along a constant-rank path is used instead (Golub and Pereyra, 1973):
+
+.. math::
+
+    \dot P = -P \dot{\bar J} P + (I - P \bar J)\, \dot{\bar J}^T P^T P
+             + P P^T \dot{\bar J}^T (I - \bar J P),
+
+which reduces to the formula above when :math:`r = m_i` (then :math:`P^T P = B^{-1}`
+and :math:`\bar J P = I`). :math:`\dot\Gamma` stacks the :math:`\dot{\bar J}_i` and
+:math:`\dot\Gamma^+ = [\dot{\bar J}_1^+ \dots \dot{\bar J}_k^+]`.
+
+Numerics, per level :math:`i`:
+
+* The singular values of :math:`\bar J_i` come from the eigenvalues of the small
+  :math:`m_i \times m_i` matrix :math:`A_i = \bar J_i \bar J_i^T` (LAPACK ``dsyev``,
+  about a microsecond): :math:`\sigma = \sqrt{\max(\lambda(A_i), 0)}`. These are
+  exact up to an absolute error of about :math:`\sqrt{\epsilon}\,\sigma_{max}`,
+  which is far below the point where the next rule switches to an SVD, where the
+  singular values are recomputed from :math:`\bar J_i` itself.
+* A direction is *lost* when its singular value is at most
+  :math:`\tau_i = \max(\texttt{rank\_tol}, n\epsilon)\,\|J_i\|_F`: the scale is the
+  norm of the task's own Jacobian :math:`J_i`, not of :math:`\bar J_i`, so that a
+  task lying inside the row space of higher levels (where :math:`\bar J_i` is pure
+  round-off) is recognised as lost.
+* If no direction is lost and :math:`\operatorname{cond}(B_i) \le`
+  :data:`CHOLESKY_MAX_CONDITION`:math:`^2`, (5) is evaluated by a Cholesky
+  factorisation of :math:`B_i` (LAPACK ``dpotrf``/``dpotrs``). The normal equations
+  lose accuracy like :math:`\operatorname{cond}(\bar J_i)^2`, so this fast path is
+  kept for :math:`\operatorname{cond}(\bar J_i) \le 10^3` (relative error about
+  :math:`10^{-10}`).
+* Otherwise (ill conditioned, lost directions, or a failed Cholesky) the level uses
+  an SVD :math:`\bar J_i = U S V^T`; singular values :math:`\le \tau_i` are set to
+  zero, so :math:`\bar J_i^+ = V S^+ U^T` is the rank-revealing pseudo-inverse and
+  :math:`N_{i+1}` stays an orthogonal projector. Such a level is flagged
+  ``rank_deficient`` in its :class:`LevelDiagnostics`, and :func:`project` emits a
+  :class:`~papc.exceptions.RankLossWarning` (unless ``warn=False``). On a
+  rank-deficient level (6a) holds on the retained directions only, and
+  :math:`\Gamma\Gamma^+` is a projector rather than :math:`I`.
+* With ``damping`` :math:`\lambda > 0` every level uses damped least squares,
+  :math:`\bar J_i^+ = \bar J_i^T (\bar J_i \bar J_i^T + \lambda^2 I)^{-1}`
+  (flagged ``damped``); lost directions are still zeroed first. Damping trades
+  exactness for bounded velocities: the identities (6a), (6b) then hold only
+  approximately and :math:`N_{i+1}` is no longer an exact projector.
+
+The outputs are finite for every finite input of reasonable scale: no NaN or
+infinity is produced on exactly or nearly singular stacks.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lapack
+
+from ._checks import as_matrix, positive
+from .exceptions import RankLossWarning, ShapeError, TaskStackError
+
+__all__ = [
+    "CHOLESKY_MAX_CONDITION",
+    "IdentityResiduals",
+    "LevelDiagnostics",
+    "Projection",
+    "identity_residuals",
+    "project",
+]
+
+CHOLESKY_MAX_CONDITION: float = 1e3
+r"""Largest condition number of :math:`\bar J_i` (of the damped matrix
+:math:`(\bar J_i \bar J_i^T + \lambda^2 I)^{1/2}` with damping) for which (5) is
+solved by Cholesky; above it the level is computed from an SVD."""
+
+_EPS = float(np.finfo(float).eps)
+
+
+@dataclass(frozen=True)
+class LevelDiagnostics:
+    r"""Conditioning of one priority level :math:`\bar J_i = J_i N_i`.
+
+    Attributes:
+        dim: Task dimension :math:`m_i` (rows of :math:`J_i`).
+        rank: Numerical rank of :math:`\bar J_i`: the number of singular values
+            above :math:`\max(\text{rank\_tol}, n\epsilon)\,\|J_i\|_F`.
+        sigma_min: Smallest singular value of :math:`\bar J_i` (task units per
+            joint unit, e.g. [m/rad]).
+        sigma_max: Largest singular value of :math:`\bar J_i`.
+        condition: ``sigma_max / sigma_min``; ``inf`` when ``sigma_min`` is 0.
+        rank_deficient: True when ``rank < dim``: the level lost directions
+            (singularity or conflict with higher levels) and its pseudo-inverse
+            was truncated (or damped).
+        damped: True when damped least squares was used (``damping > 0``).
+        solver: ``"cholesky"`` (normal equations, the fast path) or ``"svd"``.
+    """
+
+    dim: int
+    rank: int
+    sigma_min: float
+    sigma_max: float
+    condition: float
+    rank_deficient: bool
+    damped: bool
+    solver: str
+
+
+@dataclass(frozen=True)
+class Projection:
+    r"""Result of :func:`project`: the prioritized Jacobians and their projectors.
+
+    Attributes:
+        Jbar: :math:`\bar J_i = J_i N_i` (4c), one :math:`m_i \times n` array per
+            level (views into ``Gamma``).
+        Jbar_pinv: :math:`\bar J_i^+` (5), one :math:`n \times m_i` array per level
+            (views into ``Gamma_pinv``).
+        N: Null-space projectors :math:`N_1 = I, \dots, N_{k+1}` (4b), ``k + 1``
+            arrays :math:`n \times n`.
+        Gamma: :math:`\Gamma = [\bar J_1; \dots; \bar J_k]`, :math:`m \times n`.
+        Gamma_pinv: :math:`\Gamma^+ = [\bar J_1^+ \dots \bar J_k^+]`,
+            :math:`n \times m`.
+        diagnostics: One :class:`LevelDiagnostics` per level.
+        Jbar_dot: :math:`d\bar J_i/dt` [1/s times the units of ``Jbar``], or None
+            when no ``jacobian_dots`` were given.
+        Jbar_pinv_dot: :math:`d\bar J_i^+/dt` (views into ``Gamma_pinv_dot``), or
+            None.
+        N_dot: :math:`dN_i/dt` [1/s], ``k + 1`` arrays (the first is zero), or None.
+        Gamma_dot: :math:`d\Gamma/dt`, or None.
+        Gamma_pinv_dot: :math:`d\Gamma^+/dt`, or None.
+    """
+
+    Jbar: tuple[np.ndarray, ...]
+    Jbar_pinv: tuple[np.ndarray, ...]
+    N: tuple[np.ndarray, ...]
+    Gamma: np.ndarray
+    Gamma_pinv: np.ndarray
+    diagnostics: tuple[LevelDiagnostics, ...]
+    Jbar_dot: tuple[np.ndarray, ...] | None = None
+    Jbar_pinv_dot: tuple[np.ndarray, ...] | None = None
+    N_dot: tuple[np.ndarray, ...] | None = None
+    Gamma_dot: np.ndarray | None = None
+    Gamma_pinv_dot: np.ndarray | None = None
+
+    @property
+    def k(self) -> int:
+        """Number of priority levels."""
+        return len(self.Jbar)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (columns of every Jacobian)."""
+        return int(self.Gamma.shape[1])
+
+    @property
+    def dims(self) -> tuple[int, ...]:
+        r"""Task dimensions :math:`m_1, \dots, m_k`."""
+        return tuple(d.dim for d in self.diagnostics)
+
+    @property
+    def slices(self) -> tuple[slice, ...]:
+        """Row slice of each level in ``Gamma`` (column slice in ``Gamma_pinv``)."""
+        out = []
+        start = 0
+        for m in self.dims:
+            out.append(slice(start, start + m))
+            start += m
+        return tuple(out)
+
+    @property
+    def ranks(self) -> tuple[int, ...]:
+        """Numerical rank of each level."""
+        return tuple(d.rank for d in self.diagnostics)
+
+    @property
+    def rank_deficient(self) -> bool:
+        """True when any level lost rank."""
+        return any(d.rank_deficient for d in self.diagnostics)
+
+    @property
+    def damped(self) -> bool:
+        """True when damped least squares was used."""
+        return any(d.damped for d in self.diagnostics)
+
+    @property
+    def null_space(self) -> np.ndarray:
+        """:math:`N_{k+1}`: projector onto the joint motions no level uses."""
+        return self.N[-1]
+
+    @property
+    def has_derivatives(self) -> bool:
+        """True when the time derivatives were computed."""
+        return self.Gamma_pinv_dot is not None
+
+
+@dataclass(frozen=True)
+class IdentityResiduals:
+    r"""Largest absolute entry of the residual of each identity of section II.
+
+    Attributes:
+        orthogonality: (6a),
+            :math:`\max_{i,j} |\bar J_i \bar J_j^+ - \delta_{ij}I|`.
+        triangularity: (6b),
+            :math:`\max_{i \le j} |J_i \bar J_j^+ - \delta_{ij}I|`.
+        projector: :math:`\max_i` of :math:`|N_i - N_i^T|` and
+            :math:`|N_i N_i - N_i|`.
+        gamma: :math:`|\Gamma\Gamma^+ - I|`.
+    """
+
+    orthogonality: float
+    triangularity: float
+    projector: float
+    gamma: float
+
+    @property
+    def worst(self) -> float:
+        """The largest of the four residuals."""
+        return max(self.orthogonality, self.triangularity, self.projector, self.gamma)
+
+
+def _as_stack(value: object, name: str) -> tuple[np.ndarray, ...]:
+    """Return a sequence of matrices as a tuple of float arrays (checked)."""
+    if isinstance(value, np.ndarray) and value.ndim == 2:
+        raise ShapeError(
+            f"{name}: expected a sequence of matrices (one per level), got one 2-D "
+            f"array of shape {value.shape}; wrap a single level as [J]"
+        )
+    if isinstance(value, np.ndarray) and value.ndim != 3:
+        raise ShapeError(
+            f"{name}: expected a sequence of matrices (one per level), got an array "
+            f"of shape {value.shape}"
+        )
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+        try:
+            value = tuple(value)  # type: ignore[arg-type]
+        except TypeError as exc:
+            raise ShapeError(
+                f"{name}: expected a sequence of matrices, got {type(value).__name__}"
+            ) from exc
+    return tuple(
+        as_matrix(item, (None, None), f"{name}[{i}]") for i, item in enumerate(value)
+    )
+
+
+def project(
+    jacobians: Sequence[np.ndarray],
+    jacobian_dots: Sequence[np.ndarray] | None = None,
+    *,
+    damping: float = 0.0,
+    rank_tol: float = 1e-8,
+    warn: bool = True,
+) -> Projection:
+    r"""Strict-priority projection of a stack of task Jacobians, eqs. (4b)-(6b).
+
+    Args:
+        jacobians: The task Jacobians :math:`J_1, \dots, J_k`, highest priority
+            first; :math:`J_i` is :math:`m_i \times n` (task units per joint unit,
+            e.g. [m/rad]), :math:`m_i \ge 1`, :math:`\sum m_i \le n`.
+        jacobian_dots: Their time derivatives :math:`dJ_i/dt` (same shapes, per
+            second [1/s]), or None to skip all derivatives.
+        damping: Damping :math:`\lambda \ge 0` of damped least squares (same units
+            as the Jacobians); 0 gives the exact pseudo-inverse (5).
+        rank_tol: Relative rank tolerance: a singular value of :math:`\bar J_i`
+            at most ``rank_tol`` times :math:`\|J_i\|_F` counts as lost (values
+            below :math:`n\epsilon` are raised to it).
+        warn: Emit a :class:`~papc.exceptions.RankLossWarning` for each level that
+            lost rank. A controller running at a high rate should pass False and
+            read ``Projection.diagnostics`` instead.
+
+    Returns:
+        The :class:`Projection`, with the derivative fields set when
+        ``jacobian_dots`` is given.
+
+    Raises:
+        ShapeError: If a Jacobian is not a 2-D matrix with at least one row, the
+            column counts differ, or ``jacobian_dots`` has the wrong count or
+            shapes.
+        NonFiniteError: If an entry is NaN or infinite.
+        ParameterError: If ``damping`` or ``rank_tol`` is negative or not finite.
+        TaskStackError: If there is no Jacobian or the task dimensions add up to
+            more than ``n``.
+    """
+    Js = _as_stack(jacobians, "jacobians")
+    if not Js:
+        raise TaskStackError("jacobians: expected at least one task Jacobian, got 0")
+    n = Js[0].shape[1]
+    if n < 1:
+        raise ShapeError(
+            f"jacobians[0]: expected at least one column, got {Js[0].shape}"
+        )
+    for i, J in enumerate(Js):
+        if J.shape[0] < 1:
+            raise ShapeError(
+                f"jacobians[{i}]: expected at least one row, got {J.shape}"
+            )
+        if J.shape[1] != n:
+            raise ShapeError(
+                f"jacobians[{i}]: expected shape ({J.shape[0]}, {n}) (n = {n} columns "
+                f"like jacobians[0]), got {J.shape}"
+            )
+    dims = [J.shape[0] for J in Js]
+    if sum(dims) > n:
+        parts = " + ".join(str(m) for m in dims)
+        raise TaskStackError(
+            f"jacobians: task dimensions add up to {sum(dims)} ({parts}), expected at "
+            f"most n = {n}"
+        )
+    dJs = None
+    if jacobian_dots is not None:
+        dJs = _as_stack(jacobian_dots, "jacobian_dots")
+        if len(dJs) != len(Js):
+            raise ShapeError(
+                f"jacobian_dots: expected {len(Js)} matrices (one per level), "
+                f"got {len(dJs)}"
+            )
+        for i, (J, dJ) in enumerate(zip(Js, dJs, strict=True)):
+            if dJ.shape != J.shape:
+                raise ShapeError(
+                    f"jacobian_dots[{i}]: expected shape {J.shape} (like "
+                    f"jacobians[{i}]), got {dJ.shape}"
+                )
+    lam = positive(damping, "damping", allow_zero=True)
+    tol = positive(rank_tol, "rank_tol", allow_zero=True)
+    result = _recursion(Js, dJs, lam, tol)
+    if warn:
+        for i, d in enumerate(result.diagnostics):
+            if d.rank_deficient:
+                how = (
+                    f"damped least squares, damping = {lam:.3g}"
+                    if d.damped
+                    else "truncated pseudo-inverse"
+                )
+                warnings.warn(
+                    f"priority level {i + 1} lost rank: rank {d.rank} of {d.dim}, "
+                    f"sigma_min = {d.sigma_min:.3g} (sigma_max = {d.sigma_max:.3g}, "
+                    f"rank_tol = {tol:.3g}); using the {how}",
+                    RankLossWarning,
+                    stacklevel=2,
+                )
+    return result
+
+
+def _recursion(
+    Js: tuple[np.ndarray, ...],
+    dJs: tuple[np.ndarray, ...] | None,
+    lam: float,
+    rank_tol: float,
+) -> Projection:
+    """The k-level recursion (4b)-(5) and its time derivative on checked input.
+
+    This is the one place the algorithm lives (a compiled kernel must match it).
+    """
+    n = Js[0].shape[1]
+    dims = [J.shape[0] for J in Js]
+    m_total = sum(dims)
+    with_dots = dJs is not None
+    rel_tol = max(rank_tol, n * _EPS)
+    lam2 = lam * lam
+    eye_n = np.eye(n)
+
+    Gamma = np.empty((m_total, n))
+    Gamma_pinv = np.empty((n, m_total))
+    Gamma_dot = np.empty((m_total, n)) if with_dots else None
+    Gamma_pinv_dot = np.empty((n, m_total)) if with_dots else None
+
+    N = eye_n.copy()
+    dN = np.zeros((n, n)) if with_dots else None
+    Ns = [N]
+    dNs = [dN] if with_dots else None
+    diags = []
+    row = 0
+    for i, J in enumerate(Js):
+        m = dims[i]
+        rows = slice(row, row + m)
+        row += m
+
+        # (4c) and its derivative.
+        Jb = Gamma[rows]
+        if i == 0:
+            Jb[...] = J
+        else:
+            np.matmul(J, N, out=Jb)
+        if with_dots:
+            dJb = Gamma_dot[rows]
+            if i == 0:
+                dJb[...] = dJs[0]
+            else:
+                np.matmul(dJs[i], N, out=dJb)
+                dJb += J @ dN
+
+        # Singular values of Jbar from the eigenvalues of A = Jbar Jbar^T.
+        A = Jb @ Jb.T
+        ev = lapack.dsyev(A, compute_v=0)[0]
+        scale = math.sqrt(float(np.sum(J * J)))
+        tau = rel_tol * scale
+        s_min = math.sqrt(max(float(ev[0]), 0.0))
+        s_max = math.sqrt(max(float(ev[-1]), 0.0))
+        lo = float(ev[0]) + lam2  # smallest eigenvalue of B = A + lam^2 I
+        hi = float(ev[-1]) + lam2
+        solver = "svd"
+        P = None
+        if s_min > tau and lo > 0.0 and hi <= CHOLESKY_MAX_CONDITION**2 * lo:
+            # Fast path: Cholesky of B = A + lam^2 I, solve B [X Y] = [Jb dJb].
+            if lam2 > 0.0:
+                A[np.diag_indices(m)] += lam2
+            c, info = lapack.dpotrf(A, lower=1)
+            if info == 0:
+                rhs = np.hstack((Jb, dJb)) if with_dots else Jb
+                X, info = lapack.dpotrs(c, rhs, lower=1)
+                if info == 0:
+                    solver = "cholesky"
+                    P = X[:, :n].T
+                    rank = m
+                    PJb = P @ Jb
+                    if with_dots:
+                        # dP = (I - P Jb) dJb^T B^-1 - P dJb P
+                        dP = (eye_n - PJb) @ X[:, n:].T - P @ (dJb @ P)
+        if P is None:
+            # Rank-revealing SVD with truncation at tau.
+            U, s, Vt, info = lapack.dgesvd(Jb, full_matrices=0)
+            if info != 0:  # pragma: no cover - LAPACK non-convergence
+                U, s, Vt = np.linalg.svd(Jb, full_matrices=False)
+            s_min = float(s[-1])
+            s_max = float(s[0])
+            keep = s > tau
+            rank = int(np.count_nonzero(keep))
+            st = np.where(keep, s, 0.0)
+            if lam2 > 0.0:
+                w = 1.0 / (st * st + lam2)
+                P = (Vt.T * (st * w)) @ U.T
+                PJb = P @ Jb
+                if with_dots:
+                    W = (U * w) @ U.T  # B^-1
+                    dP = (eye_n - PJb) @ (dJb.T @ W) - P @ (dJb @ P)
+            else:
+                inv = np.zeros(m)
+                np.divide(1.0, s, out=inv, where=keep)
+                P = (Vt.T * inv) @ U.T
+                PJb = P @ Jb
+                if with_dots:
+                    W = (U * (inv * inv)) @ U.T  # P^T P
+                    PPt = (Vt.T * (inv * inv)) @ Vt  # P P^T
+                    dP = (
+                        (eye_n - PJb) @ (dJb.T @ W)
+                        - P @ (dJb @ P)
+                        + PPt @ (dJb.T @ (np.eye(m) - Jb @ P))
+                    )
+        Gamma_pinv[:, rows] = P
+        if with_dots:
+            Gamma_pinv_dot[:, rows] = dP
+
+        # (4b) and its derivative.
+        N_next = N - PJb
+        Ns.append(N_next)
+        if with_dots:
+            dN_next = dN - dP @ Jb - P @ dJb
+            dNs.append(dN_next)
+            dN = dN_next
+        N = N_next
+
+        diags.append(
+            LevelDiagnostics(
+                dim=m,
+                rank=rank,
+                sigma_min=s_min,
+                sigma_max=s_max,
+                condition=s_max / s_min if s_min > 0.0 else math.inf,
+                rank_deficient=rank < m,
+                damped=lam2 > 0.0,
+                solver=solver,
+            )
+        )
+
+    slices = []
+    start = 0
+    for m in dims:
+        slices.append(slice(start, start + m))
+        start += m
+    return Projection(
+        Jbar=tuple(Gamma[sl] for sl in slices),
+        Jbar_pinv=tuple(Gamma_pinv[:, sl] for sl in slices),
+        N=tuple(Ns),
+        Gamma=Gamma,
+        Gamma_pinv=Gamma_pinv,
+        diagnostics=tuple(diags),
+        Jbar_dot=tuple(Gamma_dot[sl] for sl in slices) if with_dots else None,
+        Jbar_pinv_dot=(
+            tuple(Gamma_pinv_dot[:, sl] for sl in slices) if with_dots else None
+        ),
+        N_dot=tuple(dNs) if with_dots else None,
+        Gamma_dot=Gamma_dot,
+        Gamma_pinv_dot=Gamma_pinv_dot,
+    )
+
+
+def identity_residuals(
+    projection: Projection, jacobians: Sequence[np.ndarray]
+) -> IdentityResiduals:
+    r"""Residuals of the identities (6a), (6b) and of the projectors of a result.
+
+    Besides (6a) and (6b) it checks that every :math:`N_i` is symmetric and
+    idempotent and that :math:`\Gamma\Gamma^+ = I`. The residuals are round-off
+    small for a full-rank, undamped stack; on a rank-deficient or damped one they
+    measure how far the result is from the exact identities.
+
+    Args:
+        projection: A result of :func:`project`.
+        jacobians: The Jacobians :math:`J_i` it was computed from.
+
+    Returns:
+        The :class:`IdentityResiduals` (largest absolute entries, dimensionless).
+
+    Raises:
+        ShapeError: If the Jacobians do not match the projection's shapes.
+        NonFiniteError: If an entry is NaN or infinite.
+    """
+    Js = _as_stack(jacobians, "jacobians")
+    if len(Js) != projection.k or any(
+        J.shape != Jb.shape for J, Jb in zip(Js, projection.Jbar, strict=False)
+    ):
+        want = [Jb.shape for Jb in projection.Jbar]
+        got = [J.shape for J in Js]
+        raise ShapeError(f"jacobians: expected shapes {want}, got {got}")
+    ortho = 0.0
+    tri = 0.0
+    for i, (J, Jb) in enumerate(zip(Js, projection.Jbar, strict=False)):
+        for j, P in enumerate(projection.Jbar_pinv):
+            target = np.eye(Jb.shape[0]) if i == j else 0.0
+            ortho = max(ortho, float(np.max(np.abs(Jb @ P - target))))
+            if i <= j:
+                tri = max(tri, float(np.max(np.abs(J @ P - target))))
+    proj = 0.0
+    for N in projection.N:
+        proj = max(proj, float(np.max(np.abs(N - N.T))))
+        proj = max(proj, float(np.max(np.abs(N @ N - N))))
+    G = projection.Gamma
+    gam = float(np.max(np.abs(G @ projection.Gamma_pinv - np.eye(G.shape[0]))))
+    return IdentityResiduals(ortho, tri, proj, gam)
