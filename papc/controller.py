@@ -41,9 +41,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import priority
+from . import _kernel, priority
 from ._checks import as_vector, gain_vector, positive
-from .commands import Command, as_command
+from .commands import Command, Constant, as_command
 from .exceptions import (
     ModelError,
     ParameterError,
@@ -325,6 +325,10 @@ class Controller:
         damping: Damped-least-squares factor for the projection (0: exact).
         torque_limit: Per-joint torque limits [N m]/[N] (True: the robot's effort
             limits; None: no saturation).
+        backend: ``"numba"`` (compiled kernels, :mod:`papc._kernel`), ``"numpy"``
+            or ``"auto"`` (numba when installed). Both give the same torques; the
+            first numba tick of a fresh install compiles (a few seconds, then
+            cached on disk).
 
     Raises:
         ModelError: If the robot has a floating base.
@@ -344,6 +348,7 @@ class Controller:
         separation_start: float | None = None,
         damping: float = 0.0,
         torque_limit: object = None,
+        backend: str = "auto",
     ) -> None:
         if not robot.is_fixed_base:
             raise ModelError(
@@ -417,6 +422,16 @@ class Controller:
                 acmd = as_command(0.0, d, f"{tag}.aperiodic_command")
             self._cmd.append((pcmd, acmd))
         self._separated = np.array([lv.separated for lv in self.levels])
+        # constant commands are written once; only the others are evaluated per tick
+        self._pc = np.zeros((3, m))  # periodic command value, velocity, acceleration
+        self._ac = np.zeros((3, m))
+        self._varying_cmds = []
+        for (pcmd, acmd), sl in zip(self._cmd, self.slices):
+            for cmd, buf in ((pcmd, self._pc), (acmd, self._ac)):
+                if isinstance(cmd, Constant):
+                    cmd.evaluate_into(0.0, buf[0, sl], buf[1, sl], buf[2, sl])
+                else:
+                    self._varying_cmds.append((cmd, buf, sl))
         # null-space term
         ns = JointDamping() if null_space is None else null_space
         if isinstance(ns, JointDamping):
@@ -452,8 +467,6 @@ class Controller:
         self._za = np.zeros(m)
         self._zp_dot = np.zeros(m)
         self._za_dot = np.zeros(m)
-        self._pc = np.zeros((3, m))  # periodic command value, velocity, acceleration
-        self._ac = np.zeros((3, m))
         self._zdd = np.zeros(m)
         self._task_slices = []
         for lv, sl in zip(self.levels, self.slices):
@@ -461,8 +474,40 @@ class Controller:
             for t in lv.tasks:
                 self._task_slices.append((t, slice(o, o + t.dim)))
                 o += t.dim
-        self._rank_lost = [False] * len(self.levels)
+        k = len(self.levels)
+        self._x_prev = np.zeros(m)
+        self._C_prev = np.zeros((m, m))
+        self._Gamma = np.zeros((m, n))
+        self._Gp = np.zeros((n, m))
+        self._Gdv = np.zeros(m)
+        self._N = np.zeros((n, n))
+        self._smin = np.zeros(k)
+        self._smax = np.zeros(k)
+        self._qdd = np.zeros(n)
+        self._tau_buf = np.zeros(n)
+        self._tau_raw = np.zeros(n)
+        self._a_null = np.zeros(n)
+        self._offs = np.array([sl.start for sl in self.slices] + [m], dtype=np.int64)
+        self._lam2 = self.damping**2
+        self._rel_tol = max(1e-8, n * np.finfo(float).eps)  # project()'s default rank_tol
+        self._cond2 = priority.CHOLESKY_MAX_CONDITION**2
+        self._xi = [
+            None if f is None else (np.zeros(f.size), np.zeros(f.size), np.zeros(f.size))
+            for f in self._pasf
+        ]
+        if backend not in ("auto", "numba", "numpy"):
+            raise ParameterError(
+                f"backend: expected 'auto', 'numba' or 'numpy', got {backend!r}"
+            )
+        if backend == "numba" and not _kernel.HAVE_NUMBA:
+            raise ParameterError("backend: 'numba' requested but numba is not installed")
+        self.backend = "numba" if backend != "numpy" and _kernel.HAVE_NUMBA else "numpy"
+        self._use_kernel = self.backend == "numba"
+        self._proj = None
+        self._rank_lost = [False] * k
         self._saturation_warned = False
+        self._saturated = False
+        self._active = False
         self.saturation_count = 0
         self.reset()
 
@@ -470,10 +515,9 @@ class Controller:
     def reset(self) -> None:
         """Restart the integral of eq. (31), the PASFs and the episode warnings."""
         self._started = False
-        self._x_prev = np.zeros(self.m)
+        self._x_prev[:] = 0.0
         self._zbar[:] = 0.0
-        self._C_prev: list[np.ndarray | None] = [None] * len(self.levels)
-        self._pasf_running = [False] * len(self.levels)
+        self._C_prev[:] = 0.0
         for f in self._pasf:
             if f is not None:
                 f.reset()
@@ -535,113 +579,143 @@ class Controller:
         X, J, Jd = self._x, self._J, self._Jd
         for task, sl in self._task_slices:
             task.fill(X[sl], J[sl], Jd[sl])
-        Js = [J[sl] for sl in self.slices]
-        Jds = [Jd[sl] for sl in self.slices]
-        proj = priority.project(Js, Jds, damping=self.damping, warn=False)
-        self._warn_rank(proj, t)
-        Gp = proj.Gamma_pinv
-        # eq. (32)
-        np.dot(proj.Gamma, v, out=self._zbar_dot)
-        # eq. (31) with exact increments and trapezoidal coupling
-        zbar = self._zbar
+        ok = False
+        if self._use_kernel:
+            ok = _kernel.project_and_integrate(
+                J, Jd, v, X, self._offs, self._lam2, self._rel_tol, self._cond2,
+                self._started, self._x_prev, self._C_prev, self._zbar, self._Gamma,
+                self._Gp, self._Gdv, self._N, self._zbar_dot, self._smin, self._smax,
+            )
+        if ok:
+            self._proj = None
+            for i in range(len(self.levels)):
+                self._rank_lost[i] = False
+        else:
+            self._numpy_projection(J, Jd, v, X, t)
         if not self._started:
-            zbar[:] = X
-            for i, sl in enumerate(self.slices):
-                self._C_prev[i] = J[sl] @ Gp[:, : sl.start] if i else None
             self._started = True
             if self._ns_qref is None and isinstance(self.null_space, Posture):
                 self._ns_qref = q.copy()
-        else:
-            dz_prev = np.empty(0)
-            for i, sl in enumerate(self.slices):
-                dx = X[sl] - self._x_prev[sl]
-                if i == 0:
-                    dz = dx
-                else:
-                    C = J[sl] @ Gp[:, : sl.start]
-                    dz = dx - 0.5 * (C + self._C_prev[i]) @ dz_prev
-                    self._C_prev[i] = C
-                zbar[sl] += dz
-                dz_prev = np.concatenate([dz_prev, dz]) if i else dz.copy()
-        self._x_prev[:] = X
+        zbar, zbar_dot = self._zbar, self._zbar_dot
         # commands
-        for i, sl in enumerate(self.slices):
-            pcmd, acmd = self._cmd[i]
-            pcmd.evaluate_into(t, self._pc[0, sl], self._pc[1, sl], self._pc[2, sl])
-            acmd.evaluate_into(t, self._ac[0, sl], self._ac[1, sl], self._ac[2, sl])
-        # PASF split and PD law (29)
+        pc, ac = self._pc, self._ac
+        for cmd, buf, sl in self._varying_cmds:
+            cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
+        # PASF split (35b)
         active = self.separation_start is None or t >= self.separation_start
         zp, za, zpd, zad = self._zp, self._za, self._zp_dot, self._za_dot
         zp[:] = zbar
-        zpd[:] = self._zbar_dot
+        zpd[:] = zbar_dot
         za[:] = 0.0
         zad[:] = 0.0
-        zdd = self._zdd
         for i, sl in enumerate(self.slices):
             f = self._pasf[i]
-            if f is not None:
-                start = self.separation_start
-                if start is None or t >= start - f.period - 0.5 * self.dt:
-                    xi = np.concatenate([zbar[sl], self._zbar_dot[sl]])
-                    p, _ = f.step(xi)
-                    d = sl.stop - sl.start
-                    if active:
-                        zp[sl] = p[:d]
-                        zpd[sl] = p[d:]
-                        za[sl] = zbar[sl] - zp[sl]
-                        zad[sl] = self._zbar_dot[sl] - zpd[sl]
-        pc, ac = self._pc, self._ac
-        if active:
-            zdd[:] = (
-                self._kpp * (pc[0] - zp)
-                + self._kpv * (pc[1] - zpd)
-                + self._kap * (ac[0] - za)
-                + self._kav * (ac[1] - zad)
-                + self._ff * (pc[2] + ac[2])
-            )
-        else:  # conventional law on every level, periodic gains, summed commands
-            zdd[:] = (
-                self._kpp * (pc[0] + ac[0] - zbar)
-                + self._kpv * (pc[1] + ac[1] - self._zbar_dot)
-                + self._ff * (pc[2] + ac[2])
-            )
-        # torque: qdd = Gamma^+ (zdd - dGamma v) + N_{k+1} a_null ; tau = M qdd + h
-        qdd = Gp @ (zdd - proj.Gamma_dot @ v)
-        if self.m < self.n:
-            a_null = -self._ns_kv * v
+            if f is None:
+                continue
+            start = self.separation_start
+            if start is None or t >= start - f.period - 0.5 * self.dt:
+                xi, p, ap = self._xi[i]
+                d = sl.stop - sl.start
+                xi[:d] = zbar[sl]
+                xi[d:] = zbar_dot[sl]
+                f.step_into(xi, p, ap)
+                if active:
+                    zp[sl] = p[:d]
+                    zpd[sl] = p[d:]
+                    za[sl] = ap[:d]
+                    zad[sl] = ap[d:]
+        # null-space term and torque: qdd = Gamma^+ (zdd - dGamma v) + N a ; tau = M qdd + h
+        use_null = self.m < self.n
+        a_null = self._a_null
+        if use_null:
+            np.multiply(self._ns_kv, v, out=a_null)
+            np.negative(a_null, out=a_null)
             if self._ns_qref is not None:
                 a_null += self._ns_kp * robot.difference(q, self._ns_qref)
-            qdd += proj.N[-1] @ a_null
-        tau = robot.M @ qdd + robot.h
-        tau_raw = tau
+        tau = self._tau_buf
+        if self._use_kernel:
+            _kernel.pd_torque(
+                active, self._kpp, self._kpv, self._kap, self._kav, self._ff, pc, ac,
+                zbar, zbar_dot, zp, zpd, za, zad, self._Gp, self._Gdv, self._N,
+                a_null, use_null, robot.M, robot.h, self._zdd, self._qdd, tau,
+            )
+        else:
+            zdd = self._zdd
+            if active:
+                zdd[:] = (
+                    self._kpp * (pc[0] - zp)
+                    + self._kpv * (pc[1] - zpd)
+                    + self._kap * (ac[0] - za)
+                    + self._kav * (ac[1] - zad)
+                    + self._ff * (pc[2] + ac[2])
+                )
+            else:  # conventional law on every level: periodic gains, summed commands
+                zdd[:] = (
+                    self._kpp * (pc[0] + ac[0] - zbar)
+                    + self._kpv * (pc[1] + ac[1] - zbar_dot)
+                    + self._ff * (pc[2] + ac[2])
+                )
+            np.dot(self._Gp, zdd - self._Gdv, out=self._qdd)
+            if use_null:
+                self._qdd += self._N @ a_null
+            np.dot(robot.M, self._qdd, out=tau)
+            tau += robot.h
+        self._tau_raw[:] = tau
         saturated = False
         if self.torque_limit is not None:
             lim = self.torque_limit
-            if np.any(np.abs(tau) > lim):
+            over = np.abs(tau) > lim
+            if over.any():
                 saturated = True
-                tau = np.clip(tau, -lim, lim)
+                np.clip(tau, -lim, lim, out=tau)
                 self.saturation_count += 1
                 if not self._saturation_warned:
+                    names = [robot.joint_names[j] for j in np.flatnonzero(over)]
                     warnings.warn(
-                        f"t = {t:.4f} s: torque saturated on joints "
-                        f"{[robot.joint_names[j] for j in np.flatnonzero(np.abs(tau_raw) > lim)]}",
+                        f"t = {t:.4f} s: torque saturated on joints {names}",
                         SaturationWarning,
                         stacklevel=3,
                     )
                     self._saturation_warned = True
         self.ticks += 1
-        self._tau = tau
-        self._tau_raw = tau_raw
-        self._qdd = qdd
         self._saturated = saturated
         self._active = active
-        self._proj = proj
         return tau
+
+    def _numpy_projection(self, J, Jd, v, X, t) -> None:
+        """The NumPy path of the projection and of eq. (31) (also the fallback of
+        the compiled kernel at rank loss)."""
+        Js = [J[sl] for sl in self.slices]
+        Jds = [Jd[sl] for sl in self.slices]
+        proj = priority.project(Js, Jds, damping=self.damping, warn=False)
+        self._proj = proj
+        self._warn_rank(proj, t)
+        self._Gamma[:] = proj.Gamma
+        self._Gp[:] = proj.Gamma_pinv
+        np.dot(proj.Gamma_dot, v, out=self._Gdv)
+        self._N[:] = proj.N[-1]
+        for i, d in enumerate(proj.diagnostics):
+            self._smin[i] = d.sigma_min
+            self._smax[i] = d.sigma_max
+        np.dot(self._Gamma, v, out=self._zbar_dot)
+        C = J @ self._Gp
+        zbar = self._zbar
+        if not self._started:
+            zbar[:] = X
+        else:
+            dz = X - self._x_prev
+            for sl in self.slices[1:]:
+                a = sl.start
+                dz[sl] -= 0.5 * (C[sl, :a] + self._C_prev[sl, :a]) @ dz[:a]
+            zbar += dz
+        self._C_prev[:] = C
+        self._x_prev[:] = X
 
     def _tick(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlResult:
         tau = self.compute(q, v, t)
         X, zbar, zp, za, zdd = self._x, self._zbar, self._zp, self._za, self._zdd
         pc, ac = self._pc, self._ac
+        diags = self.diagnostics
         levels = []
         for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
             levels.append(
@@ -656,7 +730,7 @@ class Controller:
                     periodic_command=pc[0, sl].copy(),
                     aperiodic_command=ac[0, sl].copy(),
                     zdd_ref=zdd[sl].copy(),
-                    diagnostics=self._proj.diagnostics[i],
+                    diagnostics=diags[i],
                 )
             )
         return ControlResult(
@@ -716,7 +790,19 @@ class Controller:
     @property
     def diagnostics(self) -> tuple[priority.LevelDiagnostics, ...]:
         """Per-level rank diagnostics of the last tick."""
-        return self._proj.diagnostics
+        if self._proj is not None:
+            return self._proj.diagnostics
+        out = []
+        for i, d in enumerate(self.dims):
+            lo, hi = float(self._smin[i]), float(self._smax[i])
+            out.append(
+                priority.LevelDiagnostics(
+                    dim=d, rank=d, sigma_min=lo, sigma_max=hi,
+                    condition=hi / lo if lo > 0 else float("inf"),
+                    rank_deficient=False, damped=self._lam2 > 0, solver="cholesky",
+                )
+            )
+        return tuple(out)
 
     @property
     def saturated(self) -> bool:

@@ -55,44 +55,58 @@ pseudo-inverse along a constant-rank path is used instead (Golub and Pereyra, 19
              + P P^T \dot{\bar J}^T (I - \bar J P),
 
 which reduces to the formula above when :math:`r = m_i` (then :math:`P^T P = B^{-1}`
-and :math:`\bar J P = I`). :math:`\dot\Gamma` stacks the :math:`\dot{\bar J}_i` and
+and :math:`\bar J P = I`). With damping, a truncated level uses the damped formula
+with the lost singular values set to zero (exact when :math:`\bar J_i` has rank
+:math:`r` along the path). Where the rank changes the derivative does not exist;
+the formulas then give the constant-rank value. :math:`\dot\Gamma` stacks the
+:math:`\dot{\bar J}_i` and
 :math:`\dot\Gamma^+ = [\dot{\bar J}_1^+ \dots \dot{\bar J}_k^+]`.
 
 Numerics, per level :math:`i`:
 
-* The singular values of :math:`\bar J_i` come from the eigenvalues of the small
-  :math:`m_i \times m_i` matrix :math:`A_i = \bar J_i \bar J_i^T` (LAPACK ``dsyev``,
-  about a microsecond): :math:`\sigma = \sqrt{\max(\lambda(A_i), 0)}`. These are
-  exact up to an absolute error of about :math:`\sqrt{\epsilon}\,\sigma_{max}`,
-  which is far below the point where the next rule switches to an SVD, where the
-  singular values are recomputed from :math:`\bar J_i` itself.
+* The singular values of :math:`\bar J_i` are first taken from the eigenvalues of
+  the small :math:`m_i \times m_i` matrix :math:`A_i = \bar J_i \bar J_i^T` (LAPACK
+  ``dsyev``, about a microsecond): :math:`\sigma = \sqrt{\max(\lambda(A_i), 0)}`.
+  The eigenvalues carry an absolute error of about :math:`\epsilon\,\sigma_{max}^2`,
+  so a singular value :math:`\sigma` is accurate to about
+  :math:`\epsilon \operatorname{cond}^2` relative (:math:`10^{-10}` at the
+  Cholesky limit below) and never worse than :math:`\sqrt{\epsilon}\,\sigma_{max}`
+  absolute. Whenever the SVD path is taken they are recomputed from the SVD of
+  :math:`\bar J_i`, so the diagnostics are accurate on both paths.
 * A direction is *lost* when its singular value is at most
   :math:`\tau_i = \max(\texttt{rank\_tol}, n\epsilon)\,\|J_i\|_F`: the scale is the
   norm of the task's own Jacobian :math:`J_i`, not of :math:`\bar J_i`, so that a
   task lying inside the row space of higher levels (where :math:`\bar J_i` is pure
   round-off) is recognised as lost.
 * If no direction is lost and :math:`\operatorname{cond}(B_i) \le`
-  :data:`CHOLESKY_MAX_CONDITION`:math:`^2`, (5) is evaluated by a Cholesky
-  factorisation of :math:`B_i` (LAPACK ``dpotrf``/``dpotrs``). The normal equations
-  lose accuracy like :math:`\operatorname{cond}(\bar J_i)^2`, so this fast path is
-  kept for :math:`\operatorname{cond}(\bar J_i) \le 10^3` (relative error about
-  :math:`10^{-10}`).
+  :data:`CHOLESKY_MAX_CONDITION`:math:`^2` (i.e. :math:`\operatorname{cond}(\bar
+  J_i) \le 10^3` without damping), (5) is evaluated by a Cholesky factorisation of
+  :math:`B_i` (LAPACK ``dpotrf``/``dpotrs``, one solve for :math:`\bar J_i` and
+  :math:`\dot{\bar J}_i` together). The normal equations lose accuracy like
+  :math:`\epsilon \operatorname{cond}(\bar J_i)^2`, about :math:`10^{-10}` at the
+  limit.
 * Otherwise (ill conditioned, lost directions, or a failed Cholesky) the level uses
-  an SVD :math:`\bar J_i = U S V^T`; singular values :math:`\le \tau_i` are set to
-  zero, so :math:`\bar J_i^+ = V S^+ U^T` is the rank-revealing pseudo-inverse and
-  :math:`N_{i+1}` stays an orthogonal projector. Such a level is flagged
-  ``rank_deficient`` in its :class:`LevelDiagnostics`, and :func:`project` emits a
+  an SVD :math:`\bar J_i = U S V^T` (LAPACK ``dgesvd``); singular values
+  :math:`\le \tau_i` are set to zero, so :math:`\bar J_i^+ = V S^+ U^T` is the
+  rank-revealing pseudo-inverse and :math:`N_{i+1}` stays an orthogonal projector.
+  A level with lost directions is flagged ``rank_deficient`` in its
+  :class:`LevelDiagnostics`, and :func:`project` emits a
   :class:`~papc.exceptions.RankLossWarning` (unless ``warn=False``). On a
   rank-deficient level (6a) holds on the retained directions only, and
   :math:`\Gamma\Gamma^+` is a projector rather than :math:`I`.
 * With ``damping`` :math:`\lambda > 0` every level uses damped least squares,
   :math:`\bar J_i^+ = \bar J_i^T (\bar J_i \bar J_i^T + \lambda^2 I)^{-1}`
-  (flagged ``damped``); lost directions are still zeroed first. Damping trades
-  exactness for bounded velocities: the identities (6a), (6b) then hold only
-  approximately and :math:`N_{i+1}` is no longer an exact projector.
+  (flagged ``damped``); lost directions are still zeroed first, so round-off is not
+  amplified by a tiny :math:`\lambda`. Damping trades exactness for bounded
+  velocities: (6a), (6b) then hold only approximately, :math:`N_{i+1}` is no
+  longer an exact projector, and a lower task inside the row space of a higher one
+  keeps a small share (of order :math:`\lambda^2`) instead of being removed.
 
-The outputs are finite for every finite input of reasonable scale: no NaN or
-infinity is produced on exactly or nearly singular stacks.
+The outputs are finite for every finite input whose entries stay below about
+:math:`10^{150}` in magnitude (so that :math:`\bar J_i \bar J_i^T` cannot
+overflow): no NaN or infinity is produced on exactly or nearly singular stacks.
+:func:`project` warns on every call that finds a rank loss; a controller that
+calls it at every tick passes ``warn=False`` and reports once per episode.
 """
 
 from __future__ import annotations
@@ -266,28 +280,50 @@ class IdentityResiduals:
         return max(self.orthogonality, self.triangularity, self.projector, self.gamma)
 
 
-def _as_stack(value: object, name: str) -> tuple[np.ndarray, ...]:
-    """Return a sequence of matrices as a tuple of float arrays (checked)."""
-    if isinstance(value, np.ndarray) and value.ndim == 2:
-        raise ShapeError(
-            f"{name}: expected a sequence of matrices (one per level), got one 2-D "
-            f"array of shape {value.shape}; wrap a single level as [J]"
-        )
-    if isinstance(value, np.ndarray) and value.ndim != 3:
-        raise ShapeError(
-            f"{name}: expected a sequence of matrices (one per level), got an array "
-            f"of shape {value.shape}"
-        )
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+def _as_stack(
+    value: object, name: str
+) -> tuple[tuple[np.ndarray, ...], tuple[float, ...]]:
+    """Return a sequence of matrices as float arrays and their squared norms.
+
+    The squared Frobenius norm doubles as a cheap finiteness test: it is finite
+    unless an entry is NaN or infinite (or the entries are so large that it
+    overflows, in which case the entries are checked one by one).
+    """
+    if isinstance(value, np.ndarray):
+        if value.ndim == 2:
+            raise ShapeError(
+                f"{name}: expected a sequence of matrices (one per level), got one "
+                f"2-D array of shape {value.shape}; wrap a single level as [J]"
+            )
+        if value.ndim != 3:
+            raise ShapeError(
+                f"{name}: expected a sequence of matrices (one per level), got an "
+                f"array of shape {value.shape}"
+            )
+    elif not isinstance(value, (list, tuple)):
+        if isinstance(value, (str, bytes)):
+            raise ShapeError(f"{name}: expected a sequence of matrices, got str")
         try:
             value = tuple(value)  # type: ignore[arg-type]
         except TypeError as exc:
             raise ShapeError(
                 f"{name}: expected a sequence of matrices, got {type(value).__name__}"
             ) from exc
-    return tuple(
-        as_matrix(item, (None, None), f"{name}[{i}]") for i, item in enumerate(value)
-    )
+    arrays = []
+    sumsq = []
+    for i, item in enumerate(value):
+        try:
+            arr = np.asarray(item, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.ndim != 2:
+            arr = as_matrix(item, (None, None), f"{name}[{i}]")  # raises ShapeError
+        ss = float(np.vdot(arr, arr))
+        if not math.isfinite(ss):
+            as_matrix(arr, (None, None), f"{name}[{i}]")  # raises NonFiniteError
+        arrays.append(arr)
+        sumsq.append(ss)
+    return tuple(arrays), tuple(sumsq)
 
 
 def project(
@@ -328,7 +364,7 @@ def project(
         TaskStackError: If there is no Jacobian or the task dimensions add up to
             more than ``n``.
     """
-    Js = _as_stack(jacobians, "jacobians")
+    Js, sumsq = _as_stack(jacobians, "jacobians")
     if not Js:
         raise TaskStackError("jacobians: expected at least one task Jacobian, got 0")
     n = Js[0].shape[1]
@@ -355,7 +391,7 @@ def project(
         )
     dJs = None
     if jacobian_dots is not None:
-        dJs = _as_stack(jacobian_dots, "jacobian_dots")
+        dJs = _as_stack(jacobian_dots, "jacobian_dots")[0]
         if len(dJs) != len(Js):
             raise ShapeError(
                 f"jacobian_dots: expected {len(Js)} matrices (one per level), "
@@ -369,7 +405,7 @@ def project(
                 )
     lam = positive(damping, "damping", allow_zero=True)
     tol = positive(rank_tol, "rank_tol", allow_zero=True)
-    result = _recursion(Js, dJs, lam, tol)
+    result = _recursion(Js, dJs, lam, tol, sumsq)
     if warn:
         for i, d in enumerate(result.diagnostics):
             if d.rank_deficient:
@@ -393,10 +429,12 @@ def _recursion(
     dJs: tuple[np.ndarray, ...] | None,
     lam: float,
     rank_tol: float,
+    sumsq: tuple[float, ...],
 ) -> Projection:
     """The k-level recursion (4b)-(5) and its time derivative on checked input.
 
     This is the one place the algorithm lives (a compiled kernel must match it).
+    ``sumsq[i]`` is the squared Frobenius norm of ``Js[i]`` (the rank scale).
     """
     n = Js[0].shape[1]
     dims = [J.shape[0] for J in Js]
@@ -404,25 +442,28 @@ def _recursion(
     with_dots = dJs is not None
     rel_tol = max(rank_tol, n * _EPS)
     lam2 = lam * lam
-    eye_n = np.eye(n)
+    damped = lam2 > 0.0
+    cond2_max = CHOLESKY_MAX_CONDITION * CHOLESKY_MAX_CONDITION
 
     Gamma = np.empty((m_total, n))
     Gamma_pinv = np.empty((n, m_total))
     Gamma_dot = np.empty((m_total, n)) if with_dots else None
     Gamma_pinv_dot = np.empty((n, m_total)) if with_dots else None
 
-    N = eye_n.copy()
+    N = np.eye(n)
     dN = np.zeros((n, n)) if with_dots else None
     Ns = [N]
-    dNs = [dN] if with_dots else None
+    dNs = [dN]
     diags = []
+    slices = []
     row = 0
     for i, J in enumerate(Js):
         m = dims[i]
         rows = slice(row, row + m)
+        slices.append(rows)
         row += m
 
-        # (4c) and its derivative.
+        # (4c) and its derivative: Jbar = J N, dJbar = dJ N + J dN.
         Jb = Gamma[rows]
         if i == 0:
             Jb[...] = J
@@ -439,32 +480,33 @@ def _recursion(
         # Singular values of Jbar from the eigenvalues of A = Jbar Jbar^T.
         A = Jb @ Jb.T
         ev = lapack.dsyev(A, compute_v=0)[0]
-        scale = math.sqrt(float(np.sum(J * J)))
-        tau = rel_tol * scale
-        s_min = math.sqrt(max(float(ev[0]), 0.0))
-        s_max = math.sqrt(max(float(ev[-1]), 0.0))
-        lo = float(ev[0]) + lam2  # smallest eigenvalue of B = A + lam^2 I
-        hi = float(ev[-1]) + lam2
+        ev_lo = float(ev[0])
+        ev_hi = float(ev[-1])
+        tau = rel_tol * math.sqrt(sumsq[i])
+        s_min = math.sqrt(ev_lo) if ev_lo > 0.0 else 0.0
+        s_max = math.sqrt(ev_hi) if ev_hi > 0.0 else 0.0
+        lo = ev_lo + lam2  # extreme eigenvalues of B = A + lam^2 I
+        hi = ev_hi + lam2
         solver = "svd"
         P = None
-        if s_min > tau and lo > 0.0 and hi <= CHOLESKY_MAX_CONDITION**2 * lo:
-            # Fast path: Cholesky of B = A + lam^2 I, solve B [X Y] = [Jb dJb].
-            if lam2 > 0.0:
-                A[np.diag_indices(m)] += lam2
+        if s_min > tau and lo > 0.0 and hi <= cond2_max * lo:
+            # Fast path (5): Cholesky of B, one solve B [X Y] = [Jbar dJbar].
+            if damped:
+                A.flat[:: m + 1] += lam2
             c, info = lapack.dpotrf(A, lower=1)
             if info == 0:
-                rhs = np.hstack((Jb, dJb)) if with_dots else Jb
+                rhs = np.concatenate((Jb, dJb), axis=1) if with_dots else Jb
                 X, info = lapack.dpotrs(c, rhs, lower=1)
                 if info == 0:
                     solver = "cholesky"
-                    P = X[:, :n].T
                     rank = m
-                    PJb = P @ Jb
+                    P = X[:, :n].T
                     if with_dots:
                         # dP = (I - P Jb) dJb^T B^-1 - P dJb P
-                        dP = (eye_n - PJb) @ X[:, n:].T - P @ (dJb @ P)
+                        Z = X[:, n:].T
+                        dP = Z - P @ (Jb @ Z + dJb @ P)
         if P is None:
-            # Rank-revealing SVD with truncation at tau.
+            # Rank-revealing SVD; singular values <= tau count as exactly zero.
             U, s, Vt, info = lapack.dgesvd(Jb, full_matrices=0)
             if info != 0:  # pragma: no cover - LAPACK non-convergence
                 U, s, Vt = np.linalg.svd(Jb, full_matrices=False)
@@ -472,39 +514,36 @@ def _recursion(
             s_max = float(s[0])
             keep = s > tau
             rank = int(np.count_nonzero(keep))
-            st = np.where(keep, s, 0.0)
-            if lam2 > 0.0:
-                w = 1.0 / (st * st + lam2)
-                P = (Vt.T * (st * w)) @ U.T
-                PJb = P @ Jb
+            s_kept = np.where(keep, s, 0.0)
+            if damped:
+                w = 1.0 / (s_kept * s_kept + lam2)  # eigenvalues of B^-1
+                P = (Vt.T * (s_kept * w)) @ U.T
                 if with_dots:
-                    W = (U * w) @ U.T  # B^-1
-                    dP = (eye_n - PJb) @ (dJb.T @ W) - P @ (dJb @ P)
+                    # dP = (I - P Jb) dJb^T B^-1 - P dJb P
+                    Z = dJb.T @ ((U * w) @ U.T)
+                    dP = Z - P @ (Jb @ Z + dJb @ P)
             else:
                 inv = np.zeros(m)
                 np.divide(1.0, s, out=inv, where=keep)
+                inv2 = inv * inv
                 P = (Vt.T * inv) @ U.T
-                PJb = P @ Jb
                 if with_dots:
-                    W = (U * (inv * inv)) @ U.T  # P^T P
-                    PPt = (Vt.T * (inv * inv)) @ Vt  # P P^T
-                    dP = (
-                        (eye_n - PJb) @ (dJb.T @ W)
-                        - P @ (dJb @ P)
-                        + PPt @ (dJb.T @ (np.eye(m) - Jb @ P))
-                    )
+                    # constant-rank derivative of the pseudo-inverse
+                    Z = dJb.T @ ((U * inv2) @ U.T)  # dJb^T P^T P
+                    dP = Z - P @ (Jb @ Z + dJb @ P)
+                    if rank < m:
+                        PPt = (Vt.T * inv2) @ Vt
+                        dP += PPt @ (dJb.T @ (np.eye(m) - Jb @ P))
         Gamma_pinv[:, rows] = P
         if with_dots:
             Gamma_pinv_dot[:, rows] = dP
 
-        # (4b) and its derivative.
-        N_next = N - PJb
-        Ns.append(N_next)
+        # (4b) and its derivative: N' = N - P Jb, dN' = dN - dP Jb - P dJb.
+        N = N - P @ Jb
+        Ns.append(N)
         if with_dots:
-            dN_next = dN - dP @ Jb - P @ dJb
-            dNs.append(dN_next)
-            dN = dN_next
-        N = N_next
+            dN = dN - (dP @ Jb + P @ dJb)
+            dNs.append(dN)
 
         diags.append(
             LevelDiagnostics(
@@ -514,16 +553,11 @@ def _recursion(
                 sigma_max=s_max,
                 condition=s_max / s_min if s_min > 0.0 else math.inf,
                 rank_deficient=rank < m,
-                damped=lam2 > 0.0,
+                damped=damped,
                 solver=solver,
             )
         )
 
-    slices = []
-    start = 0
-    for m in dims:
-        slices.append(slice(start, start + m))
-        start += m
     return Projection(
         Jbar=tuple(Gamma[sl] for sl in slices),
         Jbar_pinv=tuple(Gamma_pinv[:, sl] for sl in slices),
@@ -562,7 +596,7 @@ def identity_residuals(
         ShapeError: If the Jacobians do not match the projection's shapes.
         NonFiniteError: If an entry is NaN or infinite.
     """
-    Js = _as_stack(jacobians, "jacobians")
+    Js = _as_stack(jacobians, "jacobians")[0]
     if len(Js) != projection.k or any(
         J.shape != Jb.shape for J, Jb in zip(Js, projection.Jbar, strict=False)
     ):

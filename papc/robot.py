@@ -366,6 +366,8 @@ class Robot:
         self._il = np.ravel_multi_index(il, (self.nv, self.nv))
         self._iu = np.ravel_multi_index(il[::-1], (self.nv, self.nv))
         self.updates = 0
+        self._jac_cache: dict[int, np.ndarray] = {}
+        self._jacdot_cache: dict[int, np.ndarray] = {}
         self.update(self.neutral(), np.zeros(self.nv))
 
     # ----------------------------------------------------------------- names
@@ -543,6 +545,8 @@ class Robot:
         model, data = self.model, self.data
         self.q = q
         self.v = v
+        self._jac_cache.clear()
+        self._jacdot_cache.clear()
         if self._S is not None:
             qm = np.dot(self._S, q, out=self._qm)
             vm = np.dot(self._S, v, out=self._vm)
@@ -576,14 +580,27 @@ class Robot:
 
     def frame_jacobian(self, frame_id: int) -> np.ndarray:
         """Frame Jacobian (6, nv), world-aligned at the frame origin: rows
-        ``[linear; angular]``, [m/rad] and [-]; control coordinates."""
-        return self._map(pin.getFrameJacobian(self.model, self.data, frame_id, _LWA))
+        ``[linear; angular]``, [m/rad] and [-]; control coordinates.
+
+        Computed once per update and cached (tasks sharing a frame share it);
+        treat the array as read-only.
+        """
+        J = self._jac_cache.get(frame_id)
+        if J is None:
+            J = self._map(pin.getFrameJacobian(self.model, self.data, frame_id, _LWA))
+            self._jac_cache[frame_id] = J
+        return J
 
     def frame_jacobian_dot(self, frame_id: int) -> np.ndarray:
-        """Time derivative of :meth:`frame_jacobian` at the last ``(q, v)``."""
-        return self._map(
-            pin.getFrameJacobianTimeVariation(self.model, self.data, frame_id, _LWA)
-        )
+        """Time derivative of :meth:`frame_jacobian` at the last ``(q, v)``
+        (cached per update like it)."""
+        J = self._jacdot_cache.get(frame_id)
+        if J is None:
+            J = self._map(
+                pin.getFrameJacobianTimeVariation(self.model, self.data, frame_id, _LWA)
+            )
+            self._jacdot_cache[frame_id] = J
+        return J
 
     def com(self) -> np.ndarray:
         """Centre of mass in the world [m] (call :meth:`require_com` first)."""

@@ -531,7 +531,7 @@ def test_error_bad_parameters():
 
 def test_error_bad_dots():
     Js = random_stack(7, [2, 3], 1)
-    with pytest.raises(ShapeError, match="jacobian_dots: expected 2 matrices.*got 1"):
+    with pytest.raises(ShapeError, match=r"jacobian_dots: expected 2 matrices.*got 1"):
         project(Js, [np.zeros((2, 7))])
     with pytest.raises(
         ShapeError, match=r"jacobian_dots\[1\]: expected shape \(3, 7\).*got \(3, 6\)"

@@ -1,0 +1,223 @@
+"""Compiled kernels for the control tick (numba), with the same numbers as NumPy.
+
+The controller's linear algebra per tick, on small dense matrices, costs more in
+NumPy call overhead than in arithmetic. These kernels do it in one compiled call:
+
+* :func:`project_and_integrate`: the k-level projection of :mod:`papc.priority`
+  on its fast path (Cholesky of ``A_i = Jbar_i Jbar_i^T``, the same formulas as
+  :func:`papc.priority.project`), ``Gamma v`` (32), ``dGamma/dt v``, ``N_{k+1}``,
+  per-level singular values, and the update of ``zbar`` by eq. (31). It returns
+  False when a level is rank deficient or badly conditioned: the controller then
+  takes the accurate NumPy/SVD path of :func:`papc.priority.project` for that
+  tick, so rank loss is handled in one place.
+* :func:`pd_torque`: the PD law (29) and ``tau = M qdd + h``.
+
+numba compiles them on first use (a few seconds, cached on disk afterwards:
+``cache=True``); :data:`HAVE_NUMBA` says whether numba is installed. Without it the
+same Python functions run uncompiled (correct, slow) and the controller prefers
+its NumPy path. A test checks that both paths give the same torques.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:  # pragma: no cover - depends on the environment
+    import numba
+
+    HAVE_NUMBA = True
+    _jit = numba.njit(cache=True, fastmath=False, nogil=True)
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+    def _jit(f):
+        return f
+
+
+__all__ = ["HAVE_NUMBA", "pd_torque", "project_and_integrate"]
+
+
+@_jit
+def _cholesky_solve(A, B, out):  # pragma: no cover - compiled
+    """Solve ``A X = B`` for SPD ``A`` (m x m) in place of a copy; False if not PD."""
+    m = A.shape[0]
+    L = np.zeros((m, m))
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if s <= 0.0:
+            return False
+        L[j, j] = math.sqrt(s)
+        for i in range(j + 1, m):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    ncol = B.shape[1]
+    for c in range(ncol):
+        for i in range(m):  # forward: L y = b
+            s = B[i, c]
+            for k in range(i):
+                s -= L[i, k] * out[k, c]
+            out[i, c] = s / L[i, i]
+        for i in range(m - 1, -1, -1):  # back: L^T x = y
+            s = out[i, c]
+            for k in range(i + 1, m):
+                s -= L[k, i] * out[k, c]
+            out[i, c] = s / L[i, i]
+    return True
+
+
+@_jit
+def project_and_integrate(
+    J,
+    Jd,
+    v,
+    X,
+    offs,
+    lam2,
+    rel_tol,
+    cond2_max,
+    started,
+    X_prev,
+    C_prev,
+    zbar,
+    Gamma,
+    Gp,
+    Gdv,
+    N,
+    zbar_dot,
+    smin,
+    smax,
+):  # pragma: no cover - compiled
+    """Projection fast path and eq. (31); see the module docstring.
+
+    Writes ``Gamma``, ``Gp`` (Gamma^+), ``Gdv`` (dGamma/dt v), ``N`` (N_{k+1}),
+    ``zbar_dot``, ``smin``/``smax`` per level, updates ``zbar``, ``X_prev`` and
+    ``C_prev``. Returns False (nothing of zbar updated) when a level needs the
+    accurate path.
+    """
+    m_total, n = J.shape
+    k = offs.shape[0] - 1
+    Nc = np.eye(n)
+    dN = np.zeros((n, n))
+    for i in range(k):
+        a = offs[i]
+        b = offs[i + 1]
+        m = b - a
+        Ji = J[a:b]
+        if i == 0:
+            Jb = Ji.copy()
+            dJb = Jd[a:b].copy()
+        else:
+            Jb = Ji @ Nc
+            dJb = Jd[a:b] @ Nc + Ji @ dN
+        A = Jb @ Jb.T
+        ev = np.linalg.eigvalsh(A)
+        sumsq = 0.0
+        for r in range(m):
+            for c in range(n):
+                sumsq += Ji[r, c] * Ji[r, c]
+        tau = rel_tol * math.sqrt(sumsq)
+        lo_ev = ev[0]
+        hi_ev = ev[m - 1]
+        s_lo = math.sqrt(lo_ev) if lo_ev > 0.0 else 0.0
+        s_hi = math.sqrt(hi_ev) if hi_ev > 0.0 else 0.0
+        smin[i] = s_lo
+        smax[i] = s_hi
+        lo = lo_ev + lam2
+        hi = hi_ev + lam2
+        if not (s_lo > tau and lo > 0.0 and hi <= cond2_max * lo):
+            return False
+        if lam2 > 0.0:
+            for r in range(m):
+                A[r, r] += lam2
+        rhs = np.empty((m, 2 * n))
+        rhs[:, :n] = Jb
+        rhs[:, n:] = dJb
+        sol = np.empty((m, 2 * n))
+        if not _cholesky_solve(A, rhs, sol):
+            return False
+        P = sol[:, :n].T.copy()
+        Z = sol[:, n:].T.copy()
+        dP = Z - P @ (Jb @ Z + dJb @ P)
+        Gamma[a:b] = Jb
+        Gp[:, a:b] = P
+        Gdv[a:b] = dJb @ v
+        Nc = Nc - P @ Jb
+        dN = dN - (dP @ Jb + P @ dJb)
+    N[:, :] = Nc
+    zbar_dot[:] = Gamma @ v
+    # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+
+    C = J @ Gp
+    if not started:
+        zbar[:] = X
+    else:
+        dz = np.empty(m_total)
+        for i in range(k):
+            a = offs[i]
+            b = offs[i + 1]
+            for r in range(a, b):
+                s = X[r] - X_prev[r]
+                for c in range(a):
+                    s -= 0.5 * (C[r, c] + C_prev[r, c]) * dz[c]
+                dz[r] = s
+                zbar[r] += s
+    C_prev[:, :] = C
+    X_prev[:] = X
+    return True
+
+
+@_jit
+def pd_torque(
+    active,
+    kpp,
+    kpv,
+    kap,
+    kav,
+    ff,
+    pc,
+    ac,
+    zbar,
+    zbar_dot,
+    zp,
+    zpd,
+    za,
+    zad,
+    Gp,
+    Gdv,
+    N,
+    a_null,
+    use_null,
+    M,
+    h,
+    zdd,
+    qdd,
+    tau,
+):  # pragma: no cover - compiled
+    """PD law (29) (or the conventional law when not ``active``) and the torque."""
+    m = zbar.shape[0]
+    n = h.shape[0]
+    for r in range(m):
+        if active:
+            zdd[r] = (
+                kpp[r] * (pc[0, r] - zp[r])
+                + kpv[r] * (pc[1, r] - zpd[r])
+                + kap[r] * (ac[0, r] - za[r])
+                + kav[r] * (ac[1, r] - zad[r])
+                + ff[r] * (pc[2, r] + ac[2, r])
+            )
+        else:
+            zdd[r] = (
+                kpp[r] * (pc[0, r] + ac[0, r] - zbar[r])
+                + kpv[r] * (pc[1, r] + ac[1, r] - zbar_dot[r])
+                + ff[r] * (pc[2, r] + ac[2, r])
+            )
+    e = zdd - Gdv
+    qdd[:] = Gp @ e
+    if use_null:
+        qdd += N @ a_null
+    tau[:] = M @ qdd + h
