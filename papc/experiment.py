@@ -1,0 +1,492 @@
+"""The paper's experiment (section V) on the bundled dual XYZ testbed.
+
+Two robots hold a ball between their tips (level 1: relative tip position, x, y
+synchronised and z closing on the ball) while the upper robot's tip follows a
+periodic path (level 2: upper tip position). A person pushes the upper robot at
+30-35 s. The *conventional* method runs level 2 with stiff gains on the whole
+coordinate; the *proposed* method separates level 2 into a stiff periodic part and
+a compliant aperiodic part (PASF, period 3 s, rho = 0.01 rad/s).
+
+Every modelling choice is that of ``METHOD.md`` (section V), with two papc
+conventions stated here:
+
+* Task coordinates are world positions of the tip frames. The upper tip is at
+  world ``z = z1``; the lower tip at ``z = z2 - 0.1``; so the relative z task is the
+  tip gap ``z1 - z2 + 0.1``. The paper's level-1 z command ``z1 - z2 = -0.1 m``
+  (tips closed) is a gap command of ``0 m``; the ball (D = 0.06 m) stops the tips
+  at a gap of ``0.06 m`` (``z1 - z2 = -0.04 m`` in the paper's coordinates).
+* The commands' accelerations are fed forward (``feedforward=True``); the paper's
+  law (29) has none. :func:`build` takes ``feedforward=False`` for the paper's law.
+
+:func:`run_experiment` runs both methods, writes the figures, ``summary.json``,
+the logs and a meshcat HTML animation, and returns the summary. Every number in
+the summary is measured on the simulated runs; the task criteria are evaluated
+from those numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .commands import Constant, Sinusoid
+from .controller import Controller, Gains, Level
+from .robot import Robot, load_robot
+from .tasks import FramePosition, RelativePosition
+
+__all__ = [
+    "PAPER",
+    "ExperimentSetup",
+    "build",
+    "run_experiment",
+    "summarize",
+]
+
+
+@dataclass(frozen=True)
+class _Paper:
+    """The paper's parameters (METHOD.md, section V)."""
+
+    kpp: tuple = (6400.0, 6400.0, 100.0, 6400.0, 6400.0, 900.0)
+    kpv: tuple = (480.0, 480.0, 80.0, 480.0, 480.0, 100.0)
+    kap: tuple = (6400.0, 6400.0, 100.0, 900.0, 900.0, 400.0)
+    kav: tuple = (480.0, 480.0, 80.0, 450.0, 450.0, 40.0)
+    period: float = 3.0
+    rho: float = 0.01
+    dt: float = 1e-4
+    t0: float = -12.0
+    t1: float = 60.0
+    separation_start: float = 0.0
+    ball_diameter: float = 0.06
+    ball_stiffness: float = 2000.0
+    ball_damping: float = 5.0
+    push_force: tuple = (3.0, 3.0, 0.0)
+    push_start: float = 30.0
+    push_stop: float = 35.0
+    push_ramp: float = 0.2
+
+
+#: The paper's parameters.
+PAPER = _Paper()
+
+METHODS = ("conventional", "proposed")
+
+
+def periodic_command() -> Constant | Sinusoid:
+    """Level-2 periodic command (53) [m]: ``(-0.05 sin wt, 0.3 - 0.05 (1 - cos wt),
+    0.1 sin wt)``, ``w = 2 pi / 3``."""
+    return Constant([0.0, 0.3, 0.0]) + Sinusoid(
+        [-0.05, 0.05, 0.1],
+        period=PAPER.period,
+        phase=[0.0, math.pi / 2, 0.0],
+        offset=[0.0, -0.05, 0.0],
+    )
+
+
+@dataclass
+class ExperimentSetup:
+    """Everything one run needs.
+
+    Attributes:
+        method: ``"conventional"`` or ``"proposed"``.
+        robot: The testbed.
+        controller: Its controller.
+        simulator: The simulator with the ball and the push.
+        q0: Initial configuration ``[th1 th2 z1 th3 th4 z2]`` [rad, m].
+        v0: Initial velocity.
+        t0: Start time [s].
+        t1: End time [s].
+    """
+
+    method: str
+    robot: Robot
+    controller: Controller
+    simulator: object
+    q0: np.ndarray
+    v0: np.ndarray
+    t0: float
+    t1: float
+
+
+def initial_configuration() -> np.ndarray:
+    """Both tips on the commands at ``t = -12 s``, holding the ball.
+
+    Upper tip at (0, 0.3, 0): ``th1 = pi/6``, ``th2 = pi/3``, ``z1 = 0``; lower tip
+    right below with the gap equal to the ball diameter: ``z2 = 0.1 - D``.
+    """
+    return np.array(
+        [math.pi / 6, math.pi / 3, 0.0, math.pi / 6, math.pi / 3, 0.1 - PAPER.ball_diameter]
+    )
+
+
+def build(
+    method: str,
+    *,
+    dt: float = PAPER.dt,
+    t0: float = PAPER.t0,
+    t1: float = PAPER.t1,
+    push: bool = True,
+    feedforward: bool = True,
+    backend: str = "auto",
+    record_every: int | None = None,
+) -> ExperimentSetup:
+    """Build the testbed, controller and simulator of one method.
+
+    Args:
+        method: ``"conventional"`` (the paper's Fig. 5) or ``"proposed"`` (Fig. 6).
+        dt: Control and simulation period [s].
+        t0: Start time [s] (the conventional law runs until 0 s).
+        t1: End time [s].
+        push: Whether the person pushes the upper robot at 30-35 s.
+        feedforward: Feed the commands' accelerations forward.
+        backend: Controller backend (``"auto"``, ``"numba"``, ``"numpy"``).
+        record_every: Log every this many steps (default: 1 ms).
+
+    Raises:
+        ParameterError: If ``method`` is unknown.
+    """
+    from .exceptions import ParameterError
+    from .sim import BallContact, Push, Simulator
+
+    if method not in METHODS:
+        raise ParameterError(f"method: expected one of {METHODS}, got {method!r}")
+    robot = load_robot("dual_xyz", gravity=False)
+    p = PAPER
+    level1 = Level(
+        RelativePosition("upper_tip", "lower_tip", name="relative"),
+        gains=Gains(p.kpp[:3], p.kpv[:3]),
+        command=[0.0, 0.0, 0.0],
+        feedforward=feedforward,
+        name="L1 relative tip position",
+    )
+    upper = FramePosition("upper_tip", name="upper tip")
+    if method == "conventional":
+        level2 = Level(
+            upper,
+            gains=Gains(p.kpp[3:], p.kpv[3:]),
+            command=periodic_command(),
+            feedforward=feedforward,
+            name="L2 upper tip position",
+        )
+    else:
+        level2 = Level(
+            upper,
+            periodic=Gains(p.kpp[3:], p.kpv[3:]),
+            aperiodic=Gains(p.kap[3:], p.kav[3:]),
+            period=p.period,
+            rho=p.rho,
+            periodic_command=periodic_command(),
+            aperiodic_command=[0.0, 0.0, 0.0],
+            feedforward=feedforward,
+            name="L2 upper tip position",
+        )
+    controller = Controller(
+        robot, [level1, level2], dt, separation_start=p.separation_start, backend=backend
+    )
+    disturbances = [
+        BallContact(
+            "upper_tip",
+            "lower_tip",
+            p.ball_diameter,
+            p.ball_stiffness,
+            p.ball_damping,
+            axis="z",
+        )
+    ]
+    if push:
+        disturbances.append(
+            Push("upper_tip", p.push_force, p.push_start, p.push_stop, ramp=p.push_ramp)
+        )
+    if record_every is None:
+        record_every = max(1, int(round(1e-3 / dt)))
+    sim = Simulator(robot, controller, disturbances=disturbances, record_every=record_every)
+    return ExperimentSetup(
+        method=method,
+        robot=robot,
+        controller=controller,
+        simulator=sim,
+        q0=initial_configuration(),
+        v0=np.zeros(6),
+        t0=t0,
+        t1=t1,
+    )
+
+
+# --------------------------------------------------------------------------- #
+# measuring
+# --------------------------------------------------------------------------- #
+def _window(log, a: float, b: float) -> np.ndarray:
+    t = np.asarray(log.t)
+    return (t >= a) & (t < b)
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def _force(log, key: str) -> np.ndarray:
+    for name, f in log.forces.items():
+        if key in name:
+            return np.asarray(f)
+    return np.zeros((len(log.t), 3))
+
+
+def _windows(t1: float) -> dict[str, tuple[float, float]]:
+    p = PAPER
+    return {
+        "before": (20.0, p.push_start),
+        "during": (p.push_start, p.push_stop),
+        "after": (40.0, t1),
+    }
+
+
+def _method_numbers(log, t1: float) -> dict:
+    p = PAPER
+    cmd = np.asarray(log.periodic_command) + np.asarray(log.aperiodic_command)
+    err = np.asarray(log.x) - cmd
+    per_err = np.asarray(log.periodic) - np.asarray(log.periodic_command)
+    axes = "xyz"
+    out: dict = {"rms_error": {}, "rms_periodic_error": {}}
+    for name, (a, b) in _windows(t1).items():
+        w = _window(log, a, b)
+        out["rms_error"][name] = {
+            f"L{lvl + 1} {axes[j]}": _rms(err[w, 3 * lvl + j]) for lvl in range(2) for j in range(3)
+        }
+        out["rms_periodic_error"][name] = {
+            f"L2 {axes[j]}": _rms(per_err[w, 3 + j]) for j in range(3)
+        }
+    # compliance under the push: mean displacement on the force plateau per newton
+    plateau = _window(log, p.push_start + p.push_ramp + 0.5, p.push_stop - p.push_ramp)
+    before = _window(log, 20.0, p.push_start)
+    comp = {}
+    for j, ax in enumerate("xy"):
+        f = p.push_force[j]
+        disp = float(np.mean(err[plateau, 3 + j]) - np.mean(err[before, 3 + j]))
+        comp[ax] = disp / f if f else float("nan")
+    out["compliance_m_per_N"] = comp
+    # largest deviation 2-5 s after release
+    post = _window(log, p.push_stop + 2.0, p.push_stop + 5.0)
+    out["max_deviation_after_release_m"] = {
+        f"L2 {ax}": float(np.max(np.abs(err[post, 3 + j]))) if post.any() else float("nan")
+        for j, ax in enumerate("xyz")
+    }
+    ball = np.linalg.norm(_force(log, "ball"), axis=1)
+    steady = _window(log, 20.0, p.push_start)
+    fs = float(np.mean(ball[steady]))
+    out["ball_force_N"] = {
+        "steady": fs,
+        "std_steady": float(np.std(ball[steady])),
+        "min_20_to_end": float(np.min(ball[_window(log, 20.0, t1 + 1)])),
+        "max_20_to_end": float(np.max(ball[_window(log, 20.0, t1 + 1)])),
+    }
+    return out
+
+
+def summarize(logs: dict, *, t1: float = PAPER.t1) -> dict:
+    """Measure both runs and evaluate the task criteria from the measurements.
+
+    Criteria (each task realized or not, with its measured number):
+
+    * level 1 x, y (synchronisation): RMS relative error below 1 mm over 20 s to
+      the end, the push included;
+    * level 1 z (grasp): the ball force stays within 10 % of its steady value
+      from 20 s to the end, the push included;
+    * level 2 x, y, z (positioning): RMS tracking error below 1 mm before and
+      after the push (for the proposed method: of the periodic part, also during
+      the push);
+    * level 2 x, y, z (aperiodic compliance): under the push, a displacement per
+      newton at least 3 times the conventional method's; z is only counted if
+      the experiment exerts a z force.
+
+    Args:
+        logs: ``{"conventional": Log, "proposed": Log}``.
+        t1: End time [s] of the runs.
+
+    Returns:
+        A JSON-ready dict.
+    """
+    nums = {m: _method_numbers(log, t1) for m, log in logs.items()}
+    methods: dict = {}
+    conv = nums.get("conventional")
+    for m, num in nums.items():
+        tasks = []
+        mm = 1e-3
+        all_win = ("before", "during", "after")
+        for ax in "xy":
+            worst = max(num["rms_error"][w][f"L1 {ax}"] for w in all_win)
+            tasks.append(
+                {
+                    "task": f"L1 relative {ax} (synchronisation)",
+                    "criterion": "RMS relative error < 1 mm, 20 s to end",
+                    "measured": worst,
+                    "realized": bool(worst < mm),
+                }
+            )
+        bf = num["ball_force_N"]
+        dev = max(abs(bf["min_20_to_end"] - bf["steady"]), abs(bf["max_20_to_end"] - bf["steady"]))
+        rel = dev / bf["steady"] if bf["steady"] > 0 else float("inf")
+        tasks.append(
+            {
+                "task": "L1 relative z (grasp)",
+                "criterion": "ball force within 10 % of its steady value, 20 s to end",
+                "measured": rel,
+                "realized": bool(bf["steady"] > 0 and rel <= 0.10),
+            }
+        )
+        for ax in "xyz":
+            key = f"L2 {ax}"
+            if m == "proposed":
+                worst = max(num["rms_periodic_error"][w][key] for w in all_win)
+                crit = "RMS periodic-part tracking error < 1 mm, 20 s to end (push included)"
+            else:
+                worst = max(num["rms_error"][w][key] for w in ("before", "after"))
+                crit = "RMS tracking error < 1 mm before and after the push"
+            tasks.append(
+                {
+                    "task": f"L2 upper {ax} (periodic positioning)",
+                    "criterion": crit,
+                    "measured": worst,
+                    "realized": bool(worst < mm),
+                }
+            )
+        if m != "conventional" and conv is not None:
+            for j, ax in enumerate("xyz"):
+                f = PAPER.push_force[j]
+                if f == 0.0:
+                    tasks.append(
+                        {
+                            "task": f"L2 upper {ax} (aperiodic compliance)",
+                            "criterion": "compliance >= 3 x conventional under the push",
+                            "measured": None,
+                            "realized": False,
+                            "note": "not exercised: the push has no z component",
+                        }
+                    )
+                    continue
+                ratio = num["compliance_m_per_N"][ax] / conv["compliance_m_per_N"][ax]
+                tasks.append(
+                    {
+                        "task": f"L2 upper {ax} (aperiodic compliance)",
+                        "criterion": "compliance >= 3 x conventional under the push",
+                        "measured": ratio,
+                        "realized": bool(ratio >= 3.0),
+                    }
+                )
+        methods[m] = {
+            **num,
+            "tasks": tasks,
+            "tasks_realized": int(sum(t["realized"] for t in tasks)),
+            "tasks_evaluated": len(tasks),
+        }
+    return {"methods": methods}
+
+
+def _level1_difference(logs: dict, t_end: float) -> float:
+    a, b = logs["conventional"], logs["proposed"]
+    w = _window(a, -1e9, t_end)
+    n = min(int(w.sum()), len(b.t))
+    return float(np.max(np.abs(np.asarray(a.x)[:n, :3] - np.asarray(b.x)[:n, :3])))
+
+
+def run_experiment(
+    out_dir: str | Path = "papc-out",
+    *,
+    quick: bool = False,
+    progress: bool | None = None,
+    html: bool = True,
+    figures: bool = True,
+) -> dict:
+    """Run both methods, write figures, logs, ``summary.json`` and the HTML view.
+
+    Args:
+        out_dir: Output folder (created).
+        quick: A shorter, coarser run for a first look: dt = 1 ms, t from -4 s to
+            45 s (the full run: dt = 0.1 ms, t from -12 s to 60 s).
+        progress: Show progress bars (None: when on a terminal).
+        html: Write the meshcat animation (``dual_xyz_grasp.html``).
+        figures: Write the PNG figures.
+
+    Returns:
+        The summary (also written to ``summary.json``), with ``files`` listing
+        what was written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if quick:
+        dt, t0, t1 = 1e-3, -4.0, 45.0
+    else:
+        dt, t0, t1 = PAPER.dt, PAPER.t0, PAPER.t1
+    logs = {}
+    files: list[str] = []
+    timing = {}
+    import time
+
+    for method in METHODS:
+        setup = build(method, dt=dt, t0=t0, t1=t1)
+        start = time.perf_counter()
+        log = setup.simulator.run(setup.q0, setup.v0, t0, t1, progress=progress)
+        timing[method] = time.perf_counter() - start
+        logs[method] = log
+        path = out / f"log_{method}.npz"
+        log.save(path)
+        files.append(str(path))
+    summary = summarize(logs, t1=t1)
+    summary["setup"] = {
+        "dt": dt,
+        "t0": t0,
+        "t1": t1,
+        "quick": quick,
+        "level1_command_gap_m": 0.0,
+        "feedforward": True,
+        "paper": {k: getattr(PAPER, k) for k in PAPER.__dataclass_fields__},
+    }
+    summary["level1_max_difference_before_push_m"] = _level1_difference(logs, PAPER.push_start)
+    summary["wall_time_s"] = timing
+    summary["real_time_factor"] = {m: (t1 - t0) / s for m, s in timing.items()}
+    if figures:
+        from . import plots
+
+        for method in METHODS:
+            fig = plots.tracking_figure(
+                logs[method],
+                title=f"{method} method ({'Fig. 5' if method == 'conventional' else 'Fig. 6'})",
+            )
+            path = out / f"fig_{method}.png"
+            plots.save_figure(fig, path)
+            files.append(str(path))
+        fig = plots.comparison_figure(
+            logs["conventional"],
+            logs["proposed"],
+            t_range=(PAPER.push_start - 3.0, min(t1, PAPER.push_stop + 5.0)),
+        )
+        path = out / "fig_push_comparison.png"
+        plots.save_figure(fig, path)
+        files.append(str(path))
+        path = out / "fig_pasf_bode.png"
+        plots.save_bode(path, PAPER.period, PAPER.rho)
+        files.append(str(path))
+    if html:
+        from .viz import export_html
+
+        setup = build("proposed", dt=dt, t0=t0, t1=t1)
+        path = out / "dual_xyz_grasp.html"
+        export_html(setup.robot, logs["proposed"], path)
+        files.append(str(path))
+    summary["files"] = files + [str(out / "summary.json")]
+    with open(out / "summary.json", "w") as fh:
+        json.dump(summary, fh, indent=2, default=_json_default)
+    return summary
+
+
+def _json_default(obj):
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, tuple):
+        return list(obj)
+    raise TypeError(type(obj).__name__)

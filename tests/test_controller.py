@@ -1,0 +1,307 @@
+"""The controller: the paper's identities on real robots, torques, errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import papc
+from papc import priority
+from papc.controller import Controller, Gains, JointDamping, Level, Posture
+from papc.exceptions import (
+    ModelError,
+    NonFiniteError,
+    ParameterError,
+    ShapeError,
+    TaskStackError,
+)
+
+
+_R_REF = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])  # hand down
+
+
+def panda_levels(pos_cmd=(0.4, 0.1, 0.5), rot_gains=(100.0, 20.0), posture_cmd=None):
+    hand = papc.FramePosition("panda_hand")
+    rot = papc.FrameOrientation("panda_hand", reference=_R_REF)
+    l1 = Level(hand, gains=Gains(400.0, 40.0), command=list(pos_cmd))
+    l2 = Level(
+        rot,
+        periodic=Gains(*rot_gains),
+        aperiodic=Gains(25.0, 10.0),
+        period=2.0,
+        rho=0.5,
+        periodic_command=papc.commands.Sinusoid([0.2, 0.0, 0.0], period=2.0),
+    )
+    l3 = Level(
+        papc.JointPosture(["panda_joint1"]),
+        gains=Gains(10.0, 5.0),
+        command=[0.3] if posture_cmd is None else [posture_cmd],
+    )
+    return [l1, l2, l3]
+
+
+def dual_levels(l2_cmd=(0.0, 0.3, 0.0), l2_gains=((6400, 6400, 900), (480, 480, 100))):
+    l1 = Level(
+        papc.RelativePosition("upper_tip", "lower_tip"),
+        gains=Gains([6400, 6400, 100], [480, 480, 80]),
+        command=[0.0, 0.0, 0.0],
+    )
+    l2 = Level(
+        papc.FramePosition("upper_tip"),
+        periodic=Gains(*l2_gains),
+        aperiodic=Gains([900, 900, 400], [450, 450, 40]),
+        period=3.0,
+        rho=0.01,
+        periodic_command=list(l2_cmd),
+    )
+    return [l1, l2]
+
+
+def random_state(robot, seed):
+    q = robot.random_configuration(seed=seed)
+    v = np.random.default_rng(seed).normal(size=robot.nv)
+    return q, v
+
+
+def task_accelerations(ctrl, q, v, qdd):
+    """Each level's true task acceleration J_i qdd + dJ_i v (fresh robot pass)."""
+    robot = ctrl.robot
+    robot.update(q, v)
+    out = []
+    for lv in ctrl.levels:
+        rows = [t.evaluate() for t in lv.tasks]
+        J = np.vstack([r.jacobian for r in rows])
+        drift = np.concatenate([r.drift for r in rows])
+        out.append(J @ qdd + drift)
+    return out
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_non_interference_panda(panda, backend):
+    for seed in range(3):
+        q, v = random_state(panda, seed)
+        a = Controller(panda, panda_levels(), 1e-3, backend=backend).step(q, v, 0.3)
+        b = Controller(
+            panda,
+            panda_levels(rot_gains=(900.0, 60.0), posture_cmd=-1.0),
+            1e-3,
+            backend=backend,
+        ).step(q, v, 0.3)
+        ca = Controller(panda, panda_levels(), 1e-3, backend=backend)
+        acc_a = task_accelerations(ca, q, v, a.qdd)
+        acc_b = task_accelerations(ca, q, v, b.qdd)
+        # level 1 unchanged by level 2 and 3 changes; level 3's change leaves 1, 2
+        assert np.abs(acc_a[0] - acc_b[0]).max() <= 1e-9
+        assert np.abs(a.qdd - b.qdd).max() > 1e-3  # the change did something
+        c = Controller(panda, panda_levels(posture_cmd=-1.0), 1e-3, backend=backend)
+        cres = c.step(q, v, 0.3)
+        acc_c = task_accelerations(ca, q, v, cres.qdd)
+        assert np.abs(acc_a[0] - acc_c[0]).max() <= 1e-9
+        assert np.abs(acc_a[1] - acc_c[1]).max() <= 1e-9
+        assert np.abs(acc_a[2] - acc_c[2]).max() > 1e-3
+
+
+def test_non_interference_dual_xyz(dual_xyz):
+    for seed in range(3):
+        q, v = random_state(dual_xyz, seed)
+        a = Controller(dual_xyz, dual_levels(), 1e-4).step(q, v, 0.0)
+        b = Controller(
+            dual_xyz, dual_levels(l2_cmd=(0.1, 0.2, -0.05), l2_gains=(100, 10)), 1e-4
+        ).step(q, v, 0.0)
+        ref = Controller(dual_xyz, dual_levels(), 1e-4)
+        acc_a = task_accelerations(ref, q, v, a.qdd)
+        acc_b = task_accelerations(ref, q, v, b.qdd)
+        assert np.abs(acc_a[0] - acc_b[0]).max() <= 1e-9
+        assert np.abs(acc_a[1] - acc_b[1]).max() > 1e-3
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "dual_xyz"])
+def test_prioritized_acceleration_equals_reference(request, robot_name):
+    robot = request.getfixturevalue(robot_name)
+    levels = panda_levels() if robot_name == "panda" else dual_levels()
+    for seed in range(3):
+        q, v = random_state(robot, seed)
+        ctrl = Controller(robot, levels, 1e-3)
+        res = ctrl.step(q, v, 0.7)
+        robot.update(q, v)
+        Js, Jds = [], []
+        for lv in ctrl.levels:
+            vals = [t.evaluate() for t in lv.tasks]
+            Js.append(np.vstack([x.jacobian for x in vals]))
+            Jds.append(np.vstack([x.jacobian_dot for x in vals]))
+        proj = priority.project(Js, Jds, warn=False)
+        for i, lr in enumerate(res.levels):
+            achieved = proj.Jbar[i] @ res.qdd + proj.Jbar_dot[i] @ v
+            assert np.allclose(achieved, lr.zdd_ref, rtol=0, atol=1e-8 * max(1, np.abs(lr.zdd_ref).max()))
+
+
+def test_torque_equals_rnea_with_gravity(panda):
+    assert panda.gravity
+    for seed in range(3):
+        q, v = random_state(panda, seed)
+        res = Controller(panda, panda_levels(), 1e-3).step(q, v, 0.1)
+        tau_rnea = pin.rnea(panda.model, panda.model.createData(), q, v, res.qdd)
+        assert np.abs(res.tau - tau_rnea).max() <= 1e-9
+
+
+def test_torque_equals_rnea_actuator_coordinates(dual_xyz):
+    q, v = random_state(dual_xyz, 4)
+    res = Controller(dual_xyz, dual_levels(), 1e-4).step(q, v, 0.0)
+    qm, vm = dual_xyz.to_model(q, v)
+    am = dual_xyz.actuator_map.S @ res.qdd
+    tau_m = pin.rnea(dual_xyz.model, dual_xyz.model.createData(), qm, vm, am)
+    assert np.abs(dual_xyz.actuator_map.S.T @ tau_m - res.tau).max() <= 1e-9
+
+
+def test_paper_torque_form_when_square(dual_xyz):
+    """(23)-(24): tau = M (Gamma^+ zdd + dGamma^+/dt Gamma v) + h when sum m_i = n."""
+    for seed in range(3):
+        q, v = random_state(dual_xyz, 10 + seed)
+        ctrl = Controller(dual_xyz, dual_levels(), 1e-4)
+        res = ctrl.step(q, v, 0.0)
+        dual_xyz.update(q, v)
+        vals = [[t.evaluate() for t in lv.tasks] for lv in ctrl.levels]
+        Js = [np.vstack([x.jacobian for x in lv]) for lv in vals]
+        Jds = [np.vstack([x.jacobian_dot for x in lv]) for lv in vals]
+        proj = priority.project(Js, Jds, warn=False)
+        qdd_paper = proj.Gamma_pinv @ res.zdd_ref + proj.Gamma_pinv_dot @ (proj.Gamma @ v)
+        tau_paper = dual_xyz.M @ qdd_paper + dual_xyz.h
+        assert np.abs(tau_paper - res.tau).max() <= 1e-9 * max(1, np.abs(res.tau).max())
+
+
+def test_equal_gains_separated_is_conventional(dual_xyz):
+    q, v = random_state(dual_xyz, 3)
+    kp, kv = [6400, 6400, 900], [480, 480, 100]
+    l1 = lambda: Level(  # noqa: E731
+        papc.RelativePosition("upper_tip", "lower_tip"), gains=Gains(100, 20), command=[0, 0, 0]
+    )
+    conv = Controller(
+        dual_xyz,
+        [l1(), Level(papc.FramePosition("upper_tip"), gains=Gains(kp, kv), command=[0, 0.3, 0])],
+        1e-3,
+    )
+    sep = Controller(
+        dual_xyz,
+        [
+            l1(),
+            Level(
+                papc.FramePosition("upper_tip"),
+                periodic=Gains(kp, kv),
+                aperiodic=Gains(kp, kv),
+                period=0.5,
+                rho=1.0,
+                periodic_command=[0, 0.3, 0],
+            ),
+        ],
+        1e-3,
+    )
+    rng = np.random.default_rng(0)
+    for i in range(700):  # past one period: the PASF is really splitting
+        qq = q + 0.05 * np.sin(0.01 * i + np.arange(6))
+        vv = rng.normal(size=6)
+        a = conv.step(qq, vv, i * 1e-3)
+        b = sep.step(qq, vv, i * 1e-3)
+        assert np.abs(a.tau - b.tau).max() <= 1e-9 * max(1.0, np.abs(a.tau).max())
+    assert np.abs(b.aperiodic).max() > 1e-4  # the split was not trivial
+
+
+def test_backends_agree(panda, dual_xyz):
+    for robot, levels in ((panda, panda_levels), (dual_xyz, dual_levels)):
+        a = Controller(robot, levels(), 1e-3, backend="numpy")
+        b = Controller(robot, levels(), 1e-3, backend="numba")
+        for i in range(50):
+            q, v = random_state(robot, 100 + i // 10)
+            ta = a.step(q, v, 0.01 * i).tau
+            tb = b.step(q, v, 0.01 * i).tau
+            assert np.abs(ta - tb).max() <= 1e-9 * max(1.0, np.abs(ta).max())
+
+
+def test_null_space_term(panda):
+    q, v = random_state(panda, 1)
+    levels = [Level(papc.FramePosition("panda_hand"), gains=Gains(100, 20), command=[0.4, 0, 0.5])]
+    damp = Controller(panda, levels, 1e-3, null_space=JointDamping(kv=2.0)).step(q, v, 0)
+    levels = [Level(papc.FramePosition("panda_hand"), gains=Gains(100, 20), command=[0.4, 0, 0.5])]
+    post = Controller(
+        panda, levels, 1e-3, null_space=Posture(kp=10.0, kv=2.0, q_ref=panda.neutral())
+    ).step(q, v, 0)
+    # same task acceleration, different joint accelerations (null space only)
+    panda.update(q, v)
+    J = levels[0].tasks[0].jacobian()
+    assert np.allclose(J @ damp.qdd, J @ post.qdd, atol=1e-9)
+    assert np.abs(damp.qdd - post.qdd).max() > 1e-3
+
+
+def test_start_up_conventional_until_separation(dual_xyz):
+    ctrl = Controller(dual_xyz, dual_levels(), 1e-3, separation_start=0.0)
+    q, v = random_state(dual_xyz, 0)
+    before = ctrl.step(q, v, -3.5)
+    assert not before.separation_active
+    assert ctrl.pasf(1).ticks == 0  # PASF starts one period (3 s) before 0
+    assert not ctrl.step(q, v, -0.5).separation_active
+    assert ctrl.pasf(1).ticks == 1
+    ctrl2 = Controller(dual_xyz, dual_levels(), 1e-3, separation_start=0.0)
+    for i in range(-3500, 1):
+        ctrl2.step(q, v, i * 1e-3)
+    assert ctrl2.pasf(1).ticks == 3001
+    assert ctrl2.step(q, v, 0.001).separation_active
+
+
+# ------------------------------------------------------------------ errors
+def test_errors(panda, dual_xyz):
+    hand = lambda: papc.FramePosition("panda_hand")  # noqa: E731
+    with pytest.raises(ParameterError, match="dt: expected a finite number > 0"):
+        Controller(panda, [Level(hand(), gains=Gains(1, 1))], 0.0)
+    with pytest.raises(ParameterError, match="dt: expected a finite number > 0"):
+        Controller(panda, [Level(hand(), gains=Gains(1, 1))], float("nan"))
+    with pytest.raises(ParameterError, match=r"expected dt <= the PASF period"):
+        Controller(dual_xyz, dual_levels(), 5.0)
+    with pytest.raises(ParameterError, match=r"kp: expected gains >= 0"):
+        Controller(panda, [Level(hand(), gains=Gains(-1, 1))], 1e-3)
+    with pytest.raises(ShapeError, match=r"kv: expected shape \(3,\), got \(2,\)"):
+        Controller(panda, [Level(hand(), gains=Gains(1, [1, 2]))], 1e-3)
+    with pytest.raises(ShapeError, match=r"command"):
+        Controller(panda, [Level(hand(), gains=Gains(1, 1), command=[1, 2])], 1e-3)
+    with pytest.raises(ParameterError, match="period: expected a finite number > 0"):
+        Level(hand(), periodic=Gains(1, 1), aperiodic=Gains(1, 1), period=-1, rho=1)
+    with pytest.raises(ParameterError, match="rho: expected a finite number > 0"):
+        Level(hand(), periodic=Gains(1, 1), aperiodic=Gains(1, 1), period=1, rho=0)
+    with pytest.raises(ParameterError, match="needs both periodic and aperiodic"):
+        Level(hand(), periodic=Gains(1, 1), period=1, rho=1)
+    with pytest.raises(ParameterError, match="got both"):
+        Level(hand(), gains=Gains(1, 1), periodic=Gains(1, 1))
+    with pytest.raises(ParameterError, match="expected gains=Gains"):
+        Level(hand())
+    with pytest.raises(TaskStackError, match=r"add up to 9 .*expected at most n = 7"):
+        Controller(
+            panda,
+            [
+                Level(papc.FramePose("panda_hand"), gains=Gains(1, 1)),
+                Level(papc.FramePosition("panda_link4"), gains=Gains(1, 1)),
+            ],
+            1e-3,
+        )
+    with pytest.raises(TaskStackError, match="at least one level"):
+        Controller(panda, [], 1e-3)
+    ctrl = Controller(panda, [Level(hand(), gains=Gains(1, 1))], 1e-3)
+    with pytest.raises(ShapeError, match=r"q: expected shape \(7,\), got \(6,\)"):
+        ctrl.step(np.zeros(6), np.zeros(7), 0.0)
+    with pytest.raises(NonFiniteError, match="v: expected finite values"):
+        ctrl.step(np.zeros(7), np.full(7, np.nan), 0.0)
+    with pytest.raises(NonFiniteError, match="q: expected finite values"):
+        ctrl.step(np.full(7, np.inf), np.zeros(7), 0.0)
+    with pytest.raises(ParameterError, match="backend"):
+        Controller(panda, [Level(papc.FramePosition("panda_hand"), gains=Gains(1, 1))], 1e-3, backend="x")
+
+
+def test_floating_base_rejected():
+    robot = papc.load_robot("ur5", floating_base=True, geometry=False)
+    with pytest.raises(ModelError, match="expected a fixed-base robot"):
+        Controller(robot, [Level(papc.FramePosition("tool0"), gains=Gains(1, 1))], 1e-3)
+
+
+def test_unknown_frame_lists_matches(panda):
+    with pytest.raises(papc.FrameNotFound, match="did you mean 'panda_hand'"):
+        Controller(panda, [Level(papc.FramePosition("pand_hand"), gains=Gains(1, 1))], 1e-3)
