@@ -126,7 +126,12 @@ def _erd_share() -> Path | None:
 
 
 def _bundled_dir() -> Path:
-    return Path(str(importlib.resources.files("papc.robots")))
+    """The bundled ``robots/`` folder: ``papc.robots`` when installed, else the
+    source tree's top-level ``robots/`` (a checkout used without installing)."""
+    try:
+        return Path(str(importlib.resources.files("papc.robots")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1] / "robots"
 
 
 def bundled_robots() -> tuple[str, ...]:
