@@ -505,6 +505,7 @@ class Controller:
         self._use_kernel = self.backend == "numba"
         self._proj = None
         self._rank_lost = [False] * k
+        self._rank_def = np.zeros(k, dtype=bool)
         self._saturation_warned = False
         self._saturated = False
         self._active = False
@@ -590,6 +591,7 @@ class Controller:
             self._proj = None
             for i in range(len(self.levels)):
                 self._rank_lost[i] = False
+            self._rank_def[:] = False
         else:
             self._numpy_projection(J, Jd, v, X, t)
         if not self._started:
@@ -690,6 +692,8 @@ class Controller:
         proj = priority.project(Js, Jds, damping=self.damping, warn=False)
         self._proj = proj
         self._warn_rank(proj, t)
+        for i, d in enumerate(proj.diagnostics):
+            self._rank_def[i] = d.rank_deficient
         self._Gamma[:] = proj.Gamma
         self._Gp[:] = proj.Gamma_pinv
         np.dot(proj.Gamma_dot, v, out=self._Gdv)
@@ -803,6 +807,12 @@ class Controller:
                 )
             )
         return tuple(out)
+
+    @property
+    def rank_deficient(self) -> np.ndarray:
+        """Per-level rank-loss flags of the last tick, (k,) bool (view; cheaper
+        than :attr:`diagnostics`)."""
+        return self._rank_def
 
     @property
     def saturated(self) -> bool:

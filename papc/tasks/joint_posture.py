@@ -81,9 +81,18 @@ class JointPosture(Task):
     @staticmethod
     def _unit(robot: Robot, joint: str) -> str:
         if robot.actuator_map is not None:
-            return "m" if joint.startswith("z") else "rad"
-        jm = robot.model.joints[robot.model.getJointId(joint)]
-        return "m" if "Prismatic" in jm.shortname() else "rad"
+            # an actuator is linear if it drives only prismatic joints
+            col = robot.actuator_map.S[:, robot.joint_index(joint)]
+            rows = np.flatnonzero(col)
+            kinds = {
+                robot.model.joints[j].shortname()
+                for j in range(1, robot.model.njoints)
+                if robot.model.joints[j].idx_v in rows
+            }
+        else:
+            kinds = {robot.model.joints[robot.model.getJointId(joint)].shortname()}
+        linear = all("Prismatic" in k or k in ("JointModelPX", "JointModelPY", "JointModelPZ") for k in kinds)
+        return "m" if kinds and linear else "rad"
 
     def fill(self, x: np.ndarray, J: np.ndarray, J_dot: np.ndarray) -> None:
         """Write value, Jacobian and its time derivative (see :class:`Task`)."""
