@@ -1,0 +1,52 @@
+"""The public API: every exported name resolves and is documented."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+
+import pytest
+
+import papc
+
+MODULES = [
+    "papc",
+    "papc.commands",
+    "papc.controller",
+    "papc.exceptions",
+    "papc.pasf",
+    "papc.plots",
+    "papc.priority",
+    "papc.robot",
+    "papc.scenario",
+    "papc.sim",
+    "papc.stability",
+    "papc.tasks",
+    "papc.viz",
+    "papc.experiment",
+]
+
+
+@pytest.mark.parametrize("module_name", MODULES)
+def test_all_names_resolve_and_have_docstrings(module_name):
+    module = importlib.import_module(module_name)
+    assert module.__doc__, f"{module_name} has no module docstring"
+    for name in module.__all__:
+        obj = getattr(module, name)  # raises if it does not resolve
+        if inspect.isclass(obj) or inspect.isfunction(obj):
+            assert inspect.getdoc(obj), f"{module_name}.{name} has no docstring"
+            if inspect.isclass(obj):
+                for meth_name, meth in vars(obj).items():
+                    if meth_name.startswith("_") or not callable(meth):
+                        continue
+                    assert inspect.getdoc(meth), f"{module_name}.{name}.{meth_name} has no docstring"
+
+
+def test_py_typed_marker_ships():
+    from importlib.resources import files
+
+    assert files("papc").joinpath("py.typed").is_file()
+
+
+def test_version():
+    assert papc.__version__
