@@ -244,14 +244,15 @@ def _windows(t1: float) -> dict[str, tuple[float, float]]:
     }
 
 
-def _method_numbers(log, t1: float) -> dict:
+def _method_numbers(log, t1: float, windows: dict, push: tuple[float, float]) -> dict:
     p = PAPER
+    push_start, push_stop = push
     cmd = np.asarray(log.periodic_command) + np.asarray(log.aperiodic_command)
     err = np.asarray(log.x) - cmd
     per_err = np.asarray(log.periodic) - np.asarray(log.periodic_command)
     axes = "xyz"
     out: dict = {"rms_error": {}, "rms_periodic_error": {}}
-    for name, (a, b) in _windows(t1).items():
+    for name, (a, b) in windows.items():
         w = _window(log, a, b)
         out["rms_error"][name] = {
             f"L{lvl + 1} {axes[j]}": _rms(err[w, 3 * lvl + j]) for lvl in range(2) for j in range(3)
@@ -260,8 +261,8 @@ def _method_numbers(log, t1: float) -> dict:
             f"L2 {axes[j]}": _rms(per_err[w, 3 + j]) for j in range(3)
         }
     # compliance under the push: mean displacement on the force plateau per newton
-    plateau = _window(log, p.push_start + p.push_ramp + 0.5, p.push_stop - p.push_ramp)
-    before = _window(log, 20.0, p.push_start)
+    plateau = _window(log, push_start + p.push_ramp + 0.5, push_stop - p.push_ramp)
+    before = _window(log, *windows["before"])
     comp = {}
     for j, ax in enumerate("xy"):
         f = p.push_force[j]
@@ -269,24 +270,31 @@ def _method_numbers(log, t1: float) -> dict:
         comp[ax] = disp / f if f else float("nan")
     out["compliance_m_per_N"] = comp
     # largest deviation 2-5 s after release
-    post = _window(log, p.push_stop + 2.0, p.push_stop + 5.0)
+    post = _window(log, push_stop + 2.0, push_stop + 5.0)
     out["max_deviation_after_release_m"] = {
         f"L2 {ax}": float(np.max(np.abs(err[post, 3 + j]))) if post.any() else float("nan")
         for j, ax in enumerate("xyz")
     }
     ball = np.linalg.norm(_force(log, "ball"), axis=1)
-    steady = _window(log, 20.0, p.push_start)
+    steady = _window(log, *windows["before"])
     fs = float(np.mean(ball[steady]))
+    late = _window(log, windows["before"][0], t1 + 1)
     out["ball_force_N"] = {
         "steady": fs,
         "std_steady": float(np.std(ball[steady])),
-        "min_20_to_end": float(np.min(ball[_window(log, 20.0, t1 + 1)])),
-        "max_20_to_end": float(np.max(ball[_window(log, 20.0, t1 + 1)])),
+        "min_20_to_end": float(np.min(ball[late])),
+        "max_20_to_end": float(np.max(ball[late])),
     }
     return out
 
 
-def summarize(logs: dict, *, t1: float = PAPER.t1) -> dict:
+def summarize(
+    logs: dict,
+    *,
+    t1: float = PAPER.t1,
+    windows: dict[str, tuple[float, float]] | None = None,
+    push: tuple[float, float] | None = None,
+) -> dict:
     """Measure both runs and evaluate the task criteria from the measurements.
 
     Criteria (each task realized or not, with its measured number):
@@ -307,11 +315,26 @@ def summarize(logs: dict, *, t1: float = PAPER.t1) -> dict:
     Args:
         logs: ``{"conventional": Log, "proposed": Log}``.
         t1: End time [s] of the runs.
+        windows: ``{"before", "during", "after": (t_start, t_stop)}`` [s]; default
+            20-30 s, 30-35 s and 40 s to ``t1``.
+        push: ``(start, stop)`` of the push [s]; default the paper's 30-35 s.
 
     Returns:
         A JSON-ready dict.
     """
-    nums = {m: _method_numbers(log, t1) for m, log in logs.items()}
+    windows = windows or _windows(t1)
+    push = push or (PAPER.push_start, PAPER.push_stop)
+    for name in ("before", "during", "after"):
+        a, b = windows[name]
+        for log in logs.values():
+            if not _window(log, a, b).any():
+                from .exceptions import ParameterError
+
+                raise ParameterError(
+                    f"windows[{name!r}] = ({a}, {b}) s: expected samples in it, the "
+                    f"log covers {float(log.t[0])} to {float(log.t[-1])} s"
+                )
+    nums = {m: _method_numbers(log, t1, windows, push) for m, log in logs.items()}
     methods: dict = {}
     conv = nums.get("conventional")
     for m, num in nums.items():

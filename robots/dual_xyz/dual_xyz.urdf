@@ -39,7 +39,7 @@
     <child link="upper_carriage"/>
     <origin xyz="0 0 0.350" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.25" upper="0.25" effort="50" velocity="2"/>
+    <limit lower="-0.4" upper="0.4" effort="50" velocity="2"/>
   </joint>
   <!-- link 1: turns with the absolute angle th (motor on the carriage); massless,
        the motor rotor's inertia 3.8e-3 kg m^2 about the joint axis -->
@@ -135,7 +135,7 @@
     <child link="lower_carriage"/>
     <origin xyz="0 0 -0.450" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.25" upper="0.25" effort="50" velocity="2"/>
+    <limit lower="-0.4" upper="0.4" effort="50" velocity="2"/>
   </joint>
   <!-- link 1: turns with the absolute angle th (motor on the carriage); massless,
        the motor rotor's inertia 3.8e-3 kg m^2 about the joint axis -->

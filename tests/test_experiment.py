@@ -1,0 +1,135 @@
+"""The paper's experiment: the scenario file, decoupling, ball, push, summary."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import papc
+from papc import experiment
+from papc.scenario import load_scenario, scenario_path
+
+
+def test_scenario_file_builds_the_experiment_controller():
+    scn = load_scenario(scenario_path("dual_xyz_grasp"), duration=0.05)
+    ref = experiment.build("proposed", t1=0.05)
+    assert np.array_equal(scn.q0, ref.q0) or np.allclose(scn.q0, ref.q0, atol=1e-15)
+    assert scn.controller.dt == ref.controller.dt
+    assert scn.controller.separation_start == ref.controller.separation_start
+    for a, b in zip(scn.controller.levels, ref.controller.levels):
+        assert a.separated == b.separated
+        for ga, gb in ((a.periodic, b.periodic), (a.aperiodic, b.aperiodic)):
+            assert np.array_equal(ga.vectors(3, "a")[0], gb.vectors(3, "b")[0])
+            assert np.array_equal(ga.vectors(3, "a")[1], gb.vectors(3, "b")[1])
+        assert (a.period, a.rho) == (b.period, b.rho)
+    rng = np.random.default_rng(0)
+    for t in (-12.0, -1.3, 0.7, 31.0):
+        q = ref.q0 + 0.01 * rng.normal(size=6)
+        v = 0.1 * rng.normal(size=6)
+        ta = scn.controller.step(q, v, t).tau
+        tb = ref.controller.step(q, v, t).tau
+        assert np.abs(ta - tb).max() <= 1e-12 * max(1.0, np.abs(tb).max())
+
+
+@pytest.fixture(scope="module")
+def short_runs():
+    """Both methods, dt = 1 ms, with a push at 1.0-3.5 s."""
+    logs = {}
+    for method in experiment.METHODS:
+        setup = experiment.build(method, dt=1e-3, t0=-6.0, t1=3.6, push=False)
+        sim = papc.Simulator(
+            setup.robot,
+            setup.controller,
+            disturbances=[
+                *setup.simulator.disturbances,
+                papc.Push("upper_tip", [3.0, 3.0, 0.0], 1.0, 3.5, ramp=0.2),
+            ],
+        )
+        logs[method] = sim.run(setup.q0, setup.v0, -6.0, 3.6, progress=False)
+    return logs
+
+
+def test_level1_unaffected_by_level2():
+    """Same level 1, very different level 2 (gains, commands): level 1's
+    trajectory is the same to round-off (the ball acts on level 1 only)."""
+    from papc.commands import Sinusoid
+
+    runs = []
+    for variant in range(2):
+        setup = experiment.build("proposed", dt=1e-3, t0=-1.0, t1=1.5, push=False)
+        l1 = setup.controller.levels[0]
+        if variant:
+            l2 = papc.Level(
+                papc.FramePosition("upper_tip"),
+                periodic=papc.Gains(400.0, 40.0),
+                aperiodic=papc.Gains(100.0, 20.0),
+                period=3.0,
+                rho=0.1,
+                periodic_command=experiment.periodic_command(),
+                aperiodic_command=Sinusoid([0.02, 0.01, 0.01], period=1.3),
+            )
+        else:
+            l2 = setup.controller.levels[1]
+        l1_new = papc.Level(l1.tasks[0].__class__("upper_tip", "lower_tip"), gains=l1.gains, command=[0, 0, 0])
+        ctrl = papc.Controller(setup.robot, [l1_new, l2], 1e-3, separation_start=0.0)
+        sim = papc.Simulator(setup.robot, ctrl, disturbances=setup.simulator.disturbances)
+        runs.append(sim.run(setup.q0, setup.v0, -1.0, 1.5, progress=False))
+    a, b = runs
+    assert np.abs(a.x[:, 3:] - b.x[:, 3:]).max() > 1e-3  # level 2 did differ
+    assert np.abs(a.x[:, :3] - b.x[:, :3]).max() <= 1e-12
+
+
+def test_ball_force_settles(short_runs):
+    log = short_runs["proposed"]
+    f = log.force_magnitude["ball"]
+    late = (log.t > -1.0) & (log.t < 1.0)
+    assert f[late].min() > 0.4
+    assert np.ptp(f[late]) <= 1e-6 * f[late].mean()  # steady
+    # level 1 z is decoupled from the push: the force stays at its value
+    assert np.abs(f[log.t > 1.0] - f[late].mean()).max() <= 1e-6
+
+
+def test_proposed_yields_more_while_periodic_part_tracks(short_runs):
+    conv, prop = short_runs["conventional"], short_runs["proposed"]
+    plateau = (conv.t > 2.8) & (conv.t < 3.3)  # settled: slow aperiodic pole ~ Kap/Kav
+
+    def displacement(log):
+        cmd = log.periodic_command + log.aperiodic_command
+        return np.abs(log.x[plateau, 3:5] - cmd[plateau, 3:5]).mean(axis=0)
+
+    d_conv, d_prop = displacement(conv), displacement(prop)
+    assert np.all(d_prop > 3.0 * d_conv)
+    per_err = np.abs(prop.periodic[plateau, 3:5] - prop.periodic_command[plateau, 3:5]).max(axis=0)
+    assert np.all(per_err < 0.05 * d_prop)
+
+
+def test_no_torque_jump_at_separation_start(short_runs):
+    log = short_runs["proposed"]
+    dtau = np.abs(np.diff(log.tau, axis=0)).max(axis=1)
+    i0 = int(np.searchsorted(log.t, 0.0))
+    typical = np.median(dtau[(log.t[1:] > -2.0) & (log.t[1:] < 0.9)])
+    assert dtau[i0 - 2 : i0 + 2].max() <= 10 * typical + 1e-9
+
+
+def test_quick_summary_criteria_come_from_measurements(short_runs):
+    windows = {"before": (-1.0, 1.0), "during": (1.0, 3.5), "after": (3.5, 3.6)}
+    summary = experiment.summarize(short_runs, t1=3.6, windows=windows, push=(1.0, 3.5))
+    json.dumps(summary)  # JSON-ready
+    for method, d in summary["methods"].items():
+        assert d["tasks_realized"] == sum(t["realized"] for t in d["tasks"])
+        for task in d["tasks"]:
+            assert set(task) >= {"task", "criterion", "measured", "realized"}
+    assert summary["methods"]["proposed"]["tasks_evaluated"] == 9
+    assert summary["methods"]["conventional"]["tasks_evaluated"] == 6
+
+
+def test_summary_rejects_empty_windows(short_runs):
+    with pytest.raises(papc.ParameterError, match=r"windows\['before'\] = \(20.0, 30.0\) s: expected samples"):
+        experiment.summarize(short_runs, t1=3.6)
+
+
+def test_bad_method():
+    with pytest.raises(papc.ParameterError, match="method: expected one of"):
+        experiment.build("other")
