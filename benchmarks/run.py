@@ -1,0 +1,1200 @@
+"""The papc speed suite: one run, one table, one JSON file.
+
+Run::
+
+    python benchmarks/run.py [--json FILE] [--ticks N] [--quick] [--profile]
+
+Measured in one run (per-tick medians, 10th and 90th percentiles over ``--ticks``
+timed ticks after a warm-up, pooled over interleaved rounds so that a burst of
+load from another process hits every configuration alike):
+
+* the full control tick ``Controller.compute`` along a smooth moving trajectory
+  (q, v, t precomputed) for the testbed (``papc.experiment.build("proposed")``),
+  the Panda (3 levels) and the G1 humanoid on a fixed pelvis (4 levels + posture),
+  with the ``"numba"`` and ``"numpy"`` backends;
+* the Pinocchio floor of the same robot and frames (only the Pinocchio calls a
+  tick makes), and the ratio tick / floor;
+* the PASF tick for delay lines of 300 and 30 000 samples
+  (:func:`bench_pasf.measure`);
+* the simulator's real-time factor on the testbed experiment at T = 1e-4 s;
+* the testbed controller's memory (tracemalloc peak, RSS growth);
+* the machine (CPU, cores, versions, BLAS threading variables, load average).
+
+With ``--profile`` it also times the parts of a tick (robot update, each task's
+``fill``, the frame Jacobian reads, the compiled kernels, the commands, the PASF)
+by wrapping them on the live objects, so the breakdown follows whatever
+``Controller.compute`` calls.
+
+It prints measured figures and compares them with the targets; it asserts nothing
+about time (the machine may be shared: read the load average and the p10-p90
+spread next to the medians).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import os
+import platform
+import resource
+import sys
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+import pinocchio as pin  # noqa: E402
+
+import papc  # noqa: E402
+from papc import _kernel  # noqa: E402
+from papc.commands import Sinusoid  # noqa: E402
+from papc.controller import Controller, Gains, Level, Posture  # noqa: E402
+from papc.tasks import (  # noqa: E402
+    CenterOfMass,
+    FrameOrientation,
+    FramePosition,
+    RelativePosition,
+)
+
+SCHEMA = 1
+DT = 1e-4
+BACKENDS = ("numba", "numpy")
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_CLOCK = time.perf_counter_ns
+
+#: (key, label, (target median [us] or None, stretch [us] or None), ratio target)
+ROBOTS = (
+    ("testbed", "testbed (dual_xyz, 2 levels, L=30000)", (12.0, None), 2.5),
+    ("panda", "Panda (3 levels, L=20000)", (15.0, 9.0), 2.5),
+    ("large", "G1 29 DOF (4 levels, L=20000)", (40.0, None), None),
+)
+TARGETS = {
+    "pasf_ratio": 1.10,
+    "simulator_rtf": 2.0,
+    "memory_mb": 10.0,
+}
+
+
+# --------------------------------------------------------------------------- #
+# statistics and timing
+# --------------------------------------------------------------------------- #
+def stats_us(ns: np.ndarray) -> dict:
+    """Summary of per-call times given in nanoseconds, in microseconds."""
+    us = np.asarray(ns, dtype=float) * 1e-3
+    return {
+        "median_us": float(np.median(us)),
+        "p10_us": float(np.percentile(us, 10)),
+        "p90_us": float(np.percentile(us, 90)),
+        "p99_us": float(np.percentile(us, 99)),
+        "mean_us": float(np.mean(us)),
+        "min_us": float(np.min(us)),
+        "samples": int(us.size),
+    }
+
+
+def bench_stats(bench: TickBench) -> dict:
+    """:func:`stats_us` of all samples, plus the best (lowest) and worst round
+    medians: under load from other processes whole rounds run slower, and the
+    best round is the closest to a quiet machine."""
+    s = stats_us(bench.ns())
+    meds = [float(np.median(r)) * 1e-3 for r in bench.samples if r.size]
+    s["best_round_median_us"] = min(meds)
+    s["worst_round_median_us"] = max(meds)
+    s["rounds"] = len(meds)
+    s["round_medians_us"] = meds
+    return s
+
+
+def timer_overhead_ns(n: int = 20000) -> float:
+    """Median cost of one ``perf_counter_ns`` pair around nothing [ns]."""
+    clock = _CLOCK
+    out = np.empty(n)
+    for k in range(n):
+        a = clock()
+        out[k] = clock() - a
+    return float(np.median(out))
+
+
+def smooth_trajectory(robot, q0: np.ndarray, count: int, t_start: float, dt: float):
+    """States along a smooth joint motion about ``q0``, precomputed.
+
+    Each joint moves by ``0.02 sin(w_j t + phi_j)`` rad (w_j around 2 pi 0.5 rad/s),
+    so the task values, Jacobians and the PASF input change every tick as on a
+    moving robot.
+
+    Returns:
+        ``(qs, vs, ts)``: lists of (nq,) and (nv,) arrays and of float times.
+    """
+    n = robot.nv
+    j = np.arange(n)
+    w = 2.0 * np.pi * 0.5 * (1.0 + 0.1 * j / max(n, 1))
+    phi = 2.0 * np.pi * j / max(n, 1)
+    amp = 0.02
+    t = t_start + dt * np.arange(count)
+    arg = np.outer(t - t_start, w) + phi
+    dq = amp * (np.sin(arg) - np.sin(phi))
+    V = amp * w * np.cos(arg)
+    if robot.nq == robot.nv:
+        Q = q0 + dq
+    else:  # pragma: no cover - no such robot in the suite
+        Q = np.array([robot.integrate(q0, d) for d in dq])
+    return (
+        [np.ascontiguousarray(r) for r in Q],
+        [np.ascontiguousarray(r) for r in V],
+        [float(x) for x in t],
+    )
+
+
+class TickBench:
+    """A callable ``fn(q, v, t)`` timed tick by tick along a precomputed path.
+
+    ``run(n)`` times the next ``n`` states and keeps every sample; the cursor goes
+    on between calls so interleaved rounds continue the same motion.
+    """
+
+    def __init__(self, fn: Callable, qs, vs, ts, after: Callable | None = None):
+        self.fn = fn
+        self.qs, self.vs, self.ts = qs, vs, ts
+        self.after = after
+        self.cursor = 0
+        self.samples: list[np.ndarray] = []
+
+    def skip(self, n: int) -> None:
+        """Run ``n`` states untimed (warm-up)."""
+        fn, qs, vs, ts = self.fn, self.qs, self.vs, self.ts
+        for k in range(self.cursor, self.cursor + n):
+            fn(qs[k], vs[k], ts[k])
+            if self.after is not None:
+                self.after()
+        self.cursor += n
+
+    def run(self, n: int) -> None:
+        """Time ``n`` states, one sample per call [ns]."""
+        fn, qs, vs, ts, after = self.fn, self.qs, self.vs, self.ts, self.after
+        clock = _CLOCK
+        out = np.empty(n)
+        c0 = self.cursor
+        for i in range(n):
+            k = c0 + i
+            q, v, t = qs[k], vs[k], ts[k]
+            a = clock()
+            fn(q, v, t)
+            out[i] = clock() - a
+            if after is not None:
+                after()
+        self.cursor += n
+        self.samples.append(out)
+
+    def ns(self) -> np.ndarray:
+        """All timed samples [ns]."""
+        return np.concatenate(self.samples) if self.samples else np.empty(0)
+
+
+# --------------------------------------------------------------------------- #
+# the three robots
+# --------------------------------------------------------------------------- #
+def build_testbed(backend: str):
+    """The testbed controller of ``papc.experiment.build("proposed", dt=1e-4)``.
+
+    Returns:
+        ``(controller, q0, source)``; ``source`` says whether it came from
+        ``experiment.build`` or, while ``papc.sim`` is not importable, from the
+        same levels built here.
+    """
+    from papc import experiment
+
+    try:
+        import papc.sim  # experiment.build needs it
+    except Exception as exc:  # not written yet, or mid-edit
+        reason = (
+            "replica of experiment.build (papc.sim unavailable: "
+            f"{type(exc).__name__}: {exc})"
+        )
+    else:
+        setup = experiment.build("proposed", dt=DT, backend=backend)
+        return setup.controller, np.asarray(setup.q0, float), "experiment.build"
+    p = experiment.PAPER
+    robot = papc.load_robot("dual_xyz", gravity=False, geometry=False)
+    level1 = Level(
+        RelativePosition("upper_tip", "lower_tip", name="relative"),
+        gains=Gains(p.kpp[:3], p.kpv[:3]),
+        command=[0.0, 0.0, 0.0],
+        name="L1 relative tip position",
+    )
+    level2 = Level(
+        FramePosition("upper_tip", name="upper tip"),
+        periodic=Gains(p.kpp[3:], p.kpv[3:]),
+        aperiodic=Gains(p.kap[3:], p.kav[3:]),
+        period=p.period,
+        rho=p.rho,
+        periodic_command=experiment.periodic_command(),
+        aperiodic_command=[0.0, 0.0, 0.0],
+        name="L2 upper tip position",
+    )
+    ctrl = Controller(
+        robot,
+        [level1, level2],
+        DT,
+        separation_start=p.separation_start,
+        backend=backend,
+    )
+    return ctrl, experiment.initial_configuration(), reason
+
+
+def _panda_q0() -> np.ndarray:
+    return np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+
+
+def build_panda(backend: str, robot=None):
+    """Panda: hand position (conventional), hand orientation (separated), posture.
+
+    Level dimensions 3 + 3 = 6 < 7: the posture term acts in ``N_3``.
+    """
+    robot = robot or papc.load_robot(
+        "panda", locked_joints=PANDA_FINGERS, geometry=False
+    )
+    q0 = _panda_q0()
+    robot.update(q0, np.zeros(robot.nv))
+    frame = "panda_hand_tcp"
+    p0 = robot.placement(robot.frame_id(frame)).translation.copy()
+    pos = FramePosition(frame, name="hand position")
+    ori = FrameOrientation(frame, name="hand orientation")  # reference: now
+    levels = [
+        Level(
+            pos,
+            gains=Gains(400.0, 40.0),
+            command=Sinusoid([0.05, 0.05, 0.03], period=2.0, offset=p0),
+            name="L1 hand position",
+        ),
+        Level(
+            ori,
+            periodic=Gains(400.0, 40.0),
+            aperiodic=Gains(100.0, 20.0),
+            period=2.0,
+            rho=0.5,
+            periodic_command=Sinusoid([0.1, 0.0, 0.0], period=2.0),
+            aperiodic_command=[0.0, 0.0, 0.0],
+            name="L2 hand orientation",
+        ),
+    ]
+    ctrl = Controller(
+        robot, levels, DT, null_space=Posture(25.0, 10.0), backend=backend
+    )
+    return ctrl, q0
+
+
+def _g1_q0(robot) -> np.ndarray:
+    pose = {
+        "left_hip_pitch_joint": -0.2,
+        "right_hip_pitch_joint": -0.2,
+        "left_knee_joint": 0.4,
+        "right_knee_joint": 0.4,
+        "left_ankle_pitch_joint": -0.2,
+        "right_ankle_pitch_joint": -0.2,
+        "waist_yaw_joint": 0.1,
+        "left_shoulder_pitch_joint": 0.2,
+        "right_shoulder_pitch_joint": 0.2,
+        "left_shoulder_roll_joint": 0.25,
+        "right_shoulder_roll_joint": -0.25,
+        "left_elbow_joint": 0.9,
+        "right_elbow_joint": 0.9,
+        "left_wrist_pitch_joint": 0.1,
+        "right_wrist_pitch_joint": 0.1,
+    }
+    q = robot.neutral().copy()
+    for name, val in pose.items():
+        q[robot.joint_index(name)] = val
+    return q
+
+
+def build_large(backend: str, robot=None):
+    """G1 (29 DOF, fixed pelvis): 4 levels and a posture null space.
+
+    L1 left hand position, L2 right hand position, L3 left hand orientation
+    (separated, period 2 s, rho 0.5 rad/s), L4 centre of mass x, y.
+    """
+    robot = robot or papc.load_robot("g1", geometry=False)
+    q0 = _g1_q0(robot)
+    robot.update(q0, np.zeros(robot.nv))
+    lh, rh = "left_rubber_hand", "right_rubber_hand"
+    pl = robot.placement(robot.frame_id(lh)).translation.copy()
+    pr = robot.placement(robot.frame_id(rh)).translation.copy()
+    com = CenterOfMass(axes="xy", name="com xy")
+    com.bind(robot)
+    c0 = robot.com()[:2].copy()
+    levels = [
+        Level(
+            FramePosition(lh, name="left hand"),
+            gains=Gains(400.0, 40.0),
+            command=Sinusoid([0.03, 0.03, 0.02], period=2.0, offset=pl),
+            name="L1 left hand position",
+        ),
+        Level(
+            FramePosition(rh, name="right hand"),
+            gains=Gains(400.0, 40.0),
+            command=pr,
+            name="L2 right hand position",
+        ),
+        Level(
+            FrameOrientation(lh, name="left hand orientation"),
+            periodic=Gains(400.0, 40.0),
+            aperiodic=Gains(100.0, 20.0),
+            period=2.0,
+            rho=0.5,
+            periodic_command=[0.0, 0.0, 0.0],
+            aperiodic_command=[0.0, 0.0, 0.0],
+            name="L3 left hand orientation",
+        ),
+        Level(com, gains=Gains(100.0, 20.0), command=c0, name="L4 com xy"),
+    ]
+    ctrl = Controller(
+        robot, levels, DT, null_space=Posture(25.0, 10.0), backend=backend
+    )
+    return ctrl, q0
+
+
+def task_frames(ctrl) -> tuple[tuple[int, ...], bool]:
+    """Unique frame ids the tasks read, and whether a CoM task is present."""
+    fids: list[int] = []
+    com = False
+    for lv in ctrl.levels:
+        for task in lv.tasks:
+            if isinstance(task, CenterOfMass):
+                com = True
+            for attr in ("frame_id", "reference_frame_id"):
+                fid = getattr(task, attr, None)
+                if fid is not None and fid not in fids:
+                    fids.append(int(fid))
+    return tuple(fids), com
+
+
+def pinocchio_floor(robot, fids: tuple[int, ...], com: bool) -> Callable:
+    """The Pinocchio calls of one tick, on their own data: ``fn(qm, vm, t)``."""
+    model = robot.model
+    data = model.createData()
+    jtv = pin.computeJointJacobiansTimeVariation
+    ufp = pin.updateFramePlacements
+    crba = pin.crba
+    nle = pin.nonLinearEffects
+    gfj = pin.getFrameJacobian
+    gfjd = pin.getFrameJacobianTimeVariation
+    cmtv = pin.computeCentroidalMapTimeVariation
+    ctr = pin.centerOfMass
+    lwa = _LWA
+
+    def tick(qm, vm, t):
+        jtv(model, data, qm, vm)
+        ufp(model, data)
+        crba(model, data, qm)
+        nle(model, data, qm, vm)
+        if com:
+            cmtv(model, data, qm, vm)
+            ctr(model, data, qm, vm, False)
+        for f in fids:
+            gfj(model, data, f, lwa)
+            gfjd(model, data, f, lwa)
+
+    return tick
+
+
+def _fallback_counter(ctrl) -> tuple[Callable | None, list[int]]:
+    """Count numba ticks that left the compiled fast path (NumPy/SVD projection
+    at rank loss or bad conditioning); the NumPy backend always takes that path."""
+    count = [0]
+    if ctrl.backend != "numba":
+        return None, count
+
+    def after():
+        if getattr(ctrl, "_proj", None) is not None:
+            count[0] += 1
+
+    return after, count
+
+
+def prime(ctrl, q0: np.ndarray, t0: float) -> None:
+    """One tick at rest at ``(q0, t0)``, then each running PASF stepped past its
+    start phase with that tick's ``[zbar; zbar_dot]``, so that the timed ticks run
+    the steady filter (passthrough lasts one period: 20 000-30 000 ticks here)
+    with a delay line that holds a signal close to the one that follows."""
+    ctrl.compute(q0, np.zeros(ctrl.robot.nv), t0)
+    for i, sl in enumerate(ctrl.slices):
+        f = ctrl.pasf(i)
+        if f is None:
+            continue
+        xi = np.concatenate([ctrl.zbar[sl], ctrl.zbar_dot[sl]])
+        out_p = np.empty_like(xi)
+        out_a = np.empty_like(xi)
+        for _ in range(math.ceil(f.delay) + 2):
+            f.step_into(xi, out_p, out_a)
+
+
+# --------------------------------------------------------------------------- #
+# sections
+# --------------------------------------------------------------------------- #
+def measure_ticks(ticks: int, warmup: int, rounds: int, log) -> dict:
+    """Control ticks of the three robots on both backends, and their floors."""
+    benches: dict[tuple[str, str], TickBench] = {}
+    counters: dict[tuple[str, str], list[int]] = {}
+    info: dict[str, dict] = {}
+    total = warmup + ticks
+    panda_robot = None
+    g1_robot = None
+    for key, _label, _tgt, _rt in ROBOTS:
+        for backend in BACKENDS:
+            t_start = 0.0
+            if key == "testbed":
+                ctrl, q0, source = build_testbed(backend)
+                t_start = 1.0  # separated law active, PASF running
+                extra = {"source": source}
+            elif key == "panda":
+                if panda_robot is None:
+                    panda_robot = papc.load_robot(
+                        "panda", locked_joints=PANDA_FINGERS, geometry=False
+                    )
+                ctrl, q0 = build_panda(backend, panda_robot)
+                extra = {}
+            else:
+                if g1_robot is None:
+                    g1_robot = papc.load_robot("g1", geometry=False)
+                ctrl, q0 = build_large(backend, g1_robot)
+                extra = {}
+            robot = ctrl.robot
+            prime(ctrl, q0, t_start)
+            qs, vs, ts = smooth_trajectory(robot, q0, total, t_start + DT, DT)
+            after, count = _fallback_counter(ctrl)
+            bench = TickBench(ctrl.compute, qs, vs, ts, after=after)
+            bench.skip(warmup)
+            count[0] = 0
+            benches[key, backend] = bench
+            counters[key, backend] = count
+            if backend == BACKENDS[0]:
+                fids, com = task_frames(ctrl)
+                pairs = [robot.to_model(q, v) for q, v in zip(qs, vs, strict=True)]
+                qms = [np.ascontiguousarray(p[0], float) for p in pairs]
+                vms = [np.ascontiguousarray(p[1], float) for p in pairs]
+                floor = TickBench(pinocchio_floor(robot, fids, com), qms, vms, ts)
+                floor.skip(warmup)
+                benches[key, "floor"] = floor
+                info[key] = {
+                    "robot": robot.name,
+                    "nv": robot.nv,
+                    "levels": [
+                        {
+                            "name": lv.name,
+                            "dim": lv.dim,
+                            "separated": lv.separated,
+                            "period_s": lv.period,
+                            "rho": lv.rho,
+                        }
+                        for lv in ctrl.levels
+                    ],
+                    "null_space": type(ctrl.null_space).__name__,
+                    "frames": [robot.model.frames[f].name for f in fids],
+                    "com": com,
+                    "dt": ctrl.dt,
+                    "t_start": t_start,
+                    **extra,
+                }
+    log(f"  built {len(benches)} tick benches; timing {rounds} round(s)")
+    per_round = [
+        ticks // rounds + (1 if r < ticks % rounds else 0) for r in range(rounds)
+    ]
+    gc_was = gc.isenabled()
+    gc.disable()
+    try:
+        for n in per_round:
+            for bench in benches.values():
+                bench.run(n)
+    finally:
+        if gc_was:
+            gc.enable()
+    out: dict = {}
+    for key, *_ in ROBOTS:
+        floor = bench_stats(benches[key, "floor"])
+        entry = {"info": info[key], "floor": floor}
+        for backend in BACKENDS:
+            s = bench_stats(benches[key, backend])
+            s["ratio_to_floor"] = s["median_us"] / floor["median_us"]
+            s["best_round_ratio_to_floor"] = (
+                s["best_round_median_us"] / floor["best_round_median_us"]
+            )
+            s["fallback_ticks"] = counters[key, backend][0]
+            entry[backend] = s
+        out[key] = entry
+    return out
+
+
+def measure_pasf(ticks: int, repeats: int) -> dict:
+    """PASF tick for L = 300 and L = 30 000 (size 12) via bench_pasf.measure,
+    alternated ``repeats`` times (``ticks`` timed ticks in all per length); the
+    figures are the medians over the repeats, the ratio theirs."""
+    from bench_pasf import measure
+
+    n = max(ticks // repeats, 10)
+    runs: dict[int, list[dict]] = {300: [], 30000: []}
+    for _ in range(repeats):
+        for L in runs:
+            runs[L].append(measure(L, 12, n))
+    out: dict = {"repeats": repeats, "ticks_per_repeat": n}
+    for L, rs in runs.items():
+        d = dict(rs[0])
+        for k in (
+            "step_median_us",
+            "step_p99_us",
+            "step_into_median_us",
+            "step_into_p99_us",
+        ):
+            d[k] = float(np.median([r[k] for r in rs]))
+        d["step_into_best_us"] = float(min(r["step_into_median_us"] for r in rs))
+        d["step_into_repeats_us"] = [r["step_into_median_us"] for r in rs]
+        d["ticks"] = n * repeats
+        out[f"L{L}"] = d
+    a, b = out["L300"], out["L30000"]
+    out["ratio_step_into"] = b["step_into_median_us"] / a["step_into_median_us"]
+    out["ratio_step_into_best"] = b["step_into_best_us"] / a["step_into_best_us"]
+    out["ratio_step"] = b["step_median_us"] / a["step_median_us"]
+    return out
+
+
+def measure_simulator(seconds: float) -> dict:
+    """Real-time factor of the testbed experiment (proposed, T = 1e-4 s)."""
+    try:
+        import papc.sim  # noqa: F401
+        from papc import experiment
+    except Exception as exc:  # the simulator may not exist yet
+        return {"available": False, "reason": f"{type(exc).__name__}: {exc}"}
+    try:
+        warm = experiment.build("proposed", dt=DT, t0=0.0, t1=0.01)
+        warm.simulator.run(warm.q0, warm.v0, 0.0, 0.01, progress=False)
+        setup = experiment.build("proposed", dt=DT, t0=0.0, t1=seconds)
+        gc.collect()
+        start, cpu0 = time.perf_counter(), time.process_time()
+        setup.simulator.run(setup.q0, setup.v0, 0.0, seconds, progress=False)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    except Exception as exc:
+        return {"available": False, "reason": f"{type(exc).__name__}: {exc}"}
+    steps = round(seconds / DT)
+    full = experiment.PAPER.t1 - experiment.PAPER.t0
+    rtf = seconds / wall
+    return {
+        "available": True,
+        "dt": DT,
+        "t0": 0.0,
+        "simulated_s": seconds,
+        "steps": steps,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "rtf": rtf,
+        "rtf_cpu": seconds / cpu if cpu > 0 else None,
+        "step_us": wall / steps * 1e6,
+        "full_run_simulated_s": full,
+        "full_run_wall_s_projected": full / rtf,
+    }
+
+
+def _rss_bytes() -> int | None:
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def measure_memory(ticks: int) -> dict:
+    """tracemalloc peak and RSS growth of building the testbed controller and
+    running ``ticks`` ticks (robot model loaded before; kernels warmed up)."""
+    warm, q0w, _ = build_testbed("auto")
+    warm.compute(q0w, np.zeros(warm.robot.nv), 1.0)
+    del warm
+    gc.collect()
+    rss0 = _rss_bytes()
+    maxrss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    tracemalloc.start()
+    ctrl, q0, source = build_testbed("auto")
+    prime(ctrl, q0, 1.0)
+    qs, vs, ts = smooth_trajectory(ctrl.robot, q0, ticks, 1.0 + DT, DT)
+    traj_bytes = sum(a.nbytes for a in qs) + sum(a.nbytes for a in vs)
+    for q, v, t in zip(qs, vs, ts, strict=True):
+        ctrl.compute(q, v, t)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss1 = _rss_bytes()
+    maxrss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    delay = sum(
+        f._buf.nbytes
+        for f in (ctrl.pasf(i) for i in range(len(ctrl.levels)))
+        if f is not None and hasattr(f, "_buf")
+    )
+    return {
+        "ticks": ticks,
+        "source": source,
+        "tracemalloc_peak_mb": peak / 2**20,
+        "trajectory_arrays_mb": traj_bytes / 2**20,
+        "pasf_delay_lines_mb": delay / 2**20,
+        "rss_delta_mb": None if rss0 is None else (rss1 - rss0) / 2**20,
+        "maxrss_delta_mb": (maxrss1 - maxrss0) / 1024.0,
+        "note": "tracemalloc covers experiment.build (robot, controller, "
+        "simulator) and the ticks, and the benchmark's own trajectory arrays: "
+        "an upper bound for the controller",
+    }
+
+
+def machine_info() -> dict:
+    """CPU, cores, versions, BLAS threading variables, load average."""
+    cpu = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        affinity = None
+    try:
+        import numba
+
+        numba_version = numba.__version__
+    except ImportError:  # pragma: no cover
+        numba_version = None
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if any(s in k for s in ("OPENBLAS", "OMP_", "MKL_", "BLAS", "NUMBA_"))
+    }
+    virtual = None
+    try:
+        with open("/proc/cpuinfo") as fh:
+            virtual = " hypervisor" in fh.read()
+    except OSError:
+        pass
+    try:
+        load = list(os.getloadavg())
+    except OSError:  # pragma: no cover
+        load = None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "cores_usable": affinity,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pinocchio": pin.__version__,
+        "numba": numba_version,
+        "papc": papc.__version__,
+        "have_numba": _kernel.HAVE_NUMBA,
+        "virtual_machine": virtual,
+        "blas_env": env,
+        "loadavg_start": load,
+    }
+
+
+# --------------------------------------------------------------------------- #
+# profile: the parts of a tick
+# --------------------------------------------------------------------------- #
+class _Parts:
+    """Accumulates per-tick time per part name [ns]."""
+
+    def __init__(self) -> None:
+        self.current: dict[str, int] = {}
+        self.rows: list[dict[str, int]] = []
+
+    def wrap(self, name: str, fn: Callable) -> Callable:
+        clock = _CLOCK
+        cur = self
+
+        def timed(*args, **kwargs):
+            a = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                d = clock() - a
+                cur.current[name] = cur.current.get(name, 0) + d
+
+        return timed
+
+    def next_tick(self) -> None:
+        self.rows.append(self.current)
+        self.current = {}
+
+
+def profile_controller(
+    make: Callable, ticks: int, warmup: int, block: int = 50
+) -> dict:
+    """Time the parts of ``Controller.compute`` by wrapping them on live objects.
+
+    Wrapped: ``robot.update_unchecked``, ``robot.frame_jacobian`` and
+    ``robot.frame_jacobian_dot`` (counted inside the task fills), each
+    ``task.fill``, the kernels ``project_and_integrate`` and ``pd_torque`` (or
+    the NumPy projection), each varying command's ``evaluate_into``, each PASF's
+    ``step_into`` and ``robot.difference`` (posture). Blocks of ``block`` plain
+    ticks alternate with blocks of wrapped ticks along the same trajectory, so
+    that load from other processes hits both alike. "glue" is the plain tick's
+    median minus the sum of the parts' medians: the code of ``compute`` itself
+    (approximate: medians do not add exactly).
+    """
+    ctrl, q0, t_start = make()
+    robot = ctrl.robot
+    prime(ctrl, q0, t_start)
+    qs, vs, ts = smooth_trajectory(robot, q0, warmup + 2 * ticks, t_start + DT, DT)
+    parts = _Parts()
+    inst: list[tuple[object, str, Callable]] = []  # (object, attribute, wrapper)
+    mod: list[tuple[object, str, Callable, Callable]] = []
+
+    def add(obj, attr: str, name: str) -> None:
+        inst.append((obj, attr, parts.wrap(name, getattr(obj, attr))))
+
+    add(robot, "update_unchecked", "robot.update_unchecked")
+    add(robot, "frame_jacobian", "  (frame_jacobian reads)")
+    add(robot, "frame_jacobian_dot", "  (frame_jacobian_dot reads)")
+    add(robot, "difference", "posture: robot.difference")
+    for lv in ctrl.levels:
+        for task in lv.tasks:
+            add(task, "fill", f"fill: {type(task).__name__} ({task.name})")
+    for i in range(len(ctrl.levels)):
+        f = ctrl.pasf(i)
+        if f is not None:
+            add(f, "step_into", f"PASF step_into (level {i + 1})")
+    for cmd, _buf, _sl in getattr(ctrl, "_varying_cmds", ()):
+        add(cmd, "evaluate_into", f"command {type(cmd).__name__}.evaluate_into")
+    add(ctrl, "_numpy_projection", "numpy projection")
+    for name in ("project_and_integrate", "pd_torque"):
+        orig = getattr(_kernel, name)
+        mod.append((_kernel, name, orig, parts.wrap(f"kernel {name}", orig)))
+
+    def install() -> None:
+        for obj, attr, w in inst:
+            setattr(obj, attr, w)
+        for m, name, _orig, w in mod:
+            setattr(m, name, w)
+
+    def uninstall() -> None:
+        for obj, attr, _w in inst:
+            if attr in vars(obj):
+                delattr(obj, attr)
+        for m, name, orig, _w in mod:
+            setattr(m, name, orig)
+
+    plain = TickBench(ctrl.compute, qs, vs, ts)
+    plain.skip(warmup)
+    wrapped = TickBench(ctrl.compute, qs, vs, ts, after=parts.next_tick)
+    done = 0
+    gc.disable()
+    try:
+        while done < ticks:
+            n = min(block, ticks - done)
+            plain.run(n)
+            wrapped.cursor = plain.cursor
+            install()
+            try:
+                wrapped.run(n)
+            finally:
+                uninstall()
+            plain.cursor = wrapped.cursor
+            done += n
+    finally:
+        gc.enable()
+    names: list[str] = []
+    for row in parts.rows:
+        for k in row:
+            if k not in names:
+                names.append(k)
+    table = {}
+    top = 0.0
+    for k in names:
+        vals = np.array([row.get(k, 0) for row in parts.rows], dtype=float)
+        s = stats_us(vals)
+        table[k] = {
+            "median_us": s["median_us"],
+            "p10_us": s["p10_us"],
+            "p90_us": s["p90_us"],
+        }
+        if not k.startswith("  "):
+            top += s["median_us"]
+    tick = stats_us(plain.ns())
+    table["glue (compute itself)"] = {
+        "median_us": tick["median_us"] - top,
+        "p10_us": None,
+        "p90_us": None,
+    }
+    return {
+        "backend": ctrl.backend,
+        "tick": tick,
+        "wrapped_tick": stats_us(wrapped.ns()),
+        "parts": table,
+    }
+
+
+def profile_simulator(seconds: float) -> dict:
+    """Share of ``Controller.compute`` in the simulator's wall time (the rest is
+    the simulator: disturbances, ABA, integration, recording)."""
+    try:
+        import papc.sim  # noqa: F401
+        from papc import experiment
+    except Exception as exc:
+        return {"available": False, "reason": f"{type(exc).__name__}: {exc}"}
+    setup = experiment.build("proposed", dt=DT, t0=0.0, t1=seconds)
+    ctrl = setup.controller
+    spent: list[int] = []
+    inner = ctrl.compute
+    clock = _CLOCK
+    append = spent.append
+
+    def compute(q, v, t):
+        a = clock()
+        tau = inner(q, v, t)
+        append(clock() - a)
+        return tau
+
+    ctrl.compute = compute
+    ctrl.compute(setup.q0, setup.v0, 0.0)  # kernels loaded, not timed
+    spent.clear()
+    gc.collect()
+    cpu0 = time.process_time()
+    setup.simulator.run(setup.q0, setup.v0, 0.0, seconds, progress=False)
+    cpu = time.process_time() - cpu0
+    steps = round(seconds / DT)
+    per = np.array(spent, dtype=float) * 1e-3
+    step_cpu = cpu / steps * 1e6
+    ctrl_med = float(np.median(per))
+    return {
+        "available": True,
+        "simulated_s": seconds,
+        "cpu_s": cpu,
+        "step_cpu_us": step_cpu,
+        "controller_calls": int(per.size),
+        "controller_median_us": ctrl_med,
+        "simulator_us_per_step": step_cpu - ctrl_med,
+        "controller_share": ctrl_med / step_cpu,
+        "note": "per-step CPU time; the simulator's own part is that minus the "
+        "controller's median tick",
+    }
+
+
+def measure_profile(ticks: int, warmup: int) -> dict:
+    """Part breakdowns of the testbed and Panda ticks on both backends."""
+    out = {}
+    for backend in BACKENDS:
+
+        def tb(backend=backend):
+            c, q0, _ = build_testbed(backend)
+            return c, q0, 1.0
+
+        def pa(backend=backend):
+            c, q0 = build_panda(backend)
+            return c, q0, 0.0
+
+        out[f"testbed/{backend}"] = profile_controller(tb, ticks, warmup)
+        out[f"panda/{backend}"] = profile_controller(pa, ticks, warmup)
+    return out
+
+
+# --------------------------------------------------------------------------- #
+# report
+# --------------------------------------------------------------------------- #
+def _f(x, fmt="{:.2f}") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return fmt.format(x)
+
+
+def evaluate_targets(res: dict) -> list[dict]:
+    """One row per target: name, value, target text, met."""
+    rows = []
+    ticks = res["ticks_us"]
+    for key, _label, (tgt, stretch), rt in ROBOTS:
+        s = ticks[key]["numba"]
+        if tgt is not None:
+            rows.append(
+                {
+                    "name": f"{key} tick (numba)",
+                    "value": s["median_us"],
+                    "unit": "us",
+                    "target": f"<= {tgt:g} us",
+                    "met": bool(s["median_us"] <= tgt),
+                }
+            )
+        if stretch is not None:
+            rows.append(
+                {
+                    "name": f"{key} tick (numba), stretch",
+                    "value": s["median_us"],
+                    "unit": "us",
+                    "target": f"<= {stretch:g} us",
+                    "met": bool(s["median_us"] <= stretch),
+                }
+            )
+        if rt is not None:
+            rows.append(
+                {
+                    "name": f"{key} tick / floor (numba)",
+                    "value": s["ratio_to_floor"],
+                    "unit": "x",
+                    "target": f"<= {rt:g}",
+                    "met": bool(s["ratio_to_floor"] <= rt),
+                }
+            )
+    r = res["pasf"]["ratio_step_into"]
+    rows.append(
+        {
+            "name": "PASF L=30000 / L=300 (step_into)",
+            "value": r,
+            "unit": "x",
+            "target": f"<= {TARGETS['pasf_ratio']:.2f}",
+            "met": bool(r <= TARGETS["pasf_ratio"]),
+        }
+    )
+    sim = res["simulator"]
+    rows.append(
+        {
+            "name": "simulator real-time factor",
+            "value": sim.get("rtf"),
+            "unit": "x",
+            "target": f">= {TARGETS['simulator_rtf']:g}",
+            "met": None if not sim.get("available") else bool(sim["rtf"] >= 2.0),
+        }
+    )
+    mem = res["memory"]["tracemalloc_peak_mb"]
+    rows.append(
+        {
+            "name": "testbed controller memory (tracemalloc peak)",
+            "value": mem,
+            "unit": "MB",
+            "target": f"<= {TARGETS['memory_mb']:g} MB",
+            "met": bool(mem <= TARGETS["memory_mb"]),
+        }
+    )
+    return rows
+
+
+def format_report(res: dict) -> str:
+    """The printed tables."""
+    m = res["machine"]
+    lines = [
+        f"papc speed suite  ({'quick' if res['quick'] else 'full'}: "
+        f"{res['ticks']} timed ticks per row in {res['rounds']} round(s), "
+        f"warm-up {res['warmup']})",
+        f"machine: {m['cpu']}, {m['cores']} cores ({m['cores_usable']} usable); "
+        f"python {m['python']}, numpy {m['numpy']}, pinocchio {m['pinocchio']}, "
+        f"numba {m['numba']}",
+        f"BLAS env: {m['blas_env'] or 'none'}; load average "
+        f"{_f(m['loadavg_start'][0]) if m['loadavg_start'] else '-'} at start, "
+        f"{_f(res['loadavg_end'][0]) if res.get('loadavg_end') else '-'} at end; "
+        f"timer overhead {res['timer_overhead_us']:.3f} us (not subtracted)",
+        "",
+    ]
+    for key, label, *_ in ROBOTS:
+        info = res["ticks_us"][key]["info"]
+        frames = ", ".join(info["frames"]) + (" + CoM" if info["com"] else "")
+        lines.append(f"  {key}: {label}; frames {frames}")
+    lines.append("")
+    head = (
+        f"{'name':<34} {'median us':>10} {'p10':>8} {'p90':>8} {'best rnd':>9} "
+        f"{'x floor':>8} {'target':>14} {'met?':>5}"
+    )
+    lines += [head, "-" * len(head)]
+
+    def row(name, s, ratio=None, target="", met=None):
+        lines.append(
+            f"{name:<34} {_f(s.get('median_us')):>10} {_f(s.get('p10_us')):>8} "
+            f"{_f(s.get('p90_us')):>8} {_f(s.get('best_round_median_us')):>9} "
+            f"{_f(ratio):>8} {target:>14} "
+            f"{'' if met is None else ('yes' if met else 'NO'):>5}"
+        )
+
+    for key, _label, (tgt, stretch), rt in ROBOTS:
+        e = res["ticks_us"][key]
+        for backend in BACKENDS:
+            s = e[backend]
+            tt = ""
+            met = None
+            if backend == "numba" and tgt is not None:
+                tt = f"<={tgt:g}" + (f" ({stretch:g})" if stretch else "")
+                met = s["median_us"] <= tgt
+                if rt is not None:
+                    tt += f", x<={rt:g}"
+                    met = met and s["ratio_to_floor"] <= rt
+            note = f" [{s['fallback_ticks']} slow]" if s["fallback_ticks"] else ""
+            row(f"{key} tick, {backend}{note}", s, s["ratio_to_floor"], tt, met)
+        row(f"{key} Pinocchio floor", e["floor"], 1.0)
+    p = res["pasf"]
+    for k in ("L300", "L30000"):
+        d = p[k]
+        s = {
+            "median_us": d["step_into_median_us"],
+            "best_round_median_us": d["step_into_best_us"],
+        }
+        row(f"PASF step_into {k}, size 12", s)
+    ok = p["ratio_step_into"] <= TARGETS["pasf_ratio"]
+    row(
+        "PASF L=30000 / L=300",
+        {},
+        p["ratio_step_into"],
+        f"x<={TARGETS['pasf_ratio']:.2f}",
+        ok,
+    )
+    lines += ["", f"{'other figures':<46} {'value':>12} {'target':>12} {'met?':>5}"]
+    lines.append("-" * 78)
+    sim = res["simulator"]
+    if sim.get("available"):
+        lines.append(
+            f"{'simulator RTF, testbed T=1e-4 s':<46} {sim['rtf']:>12.2f} {'>=2':>12} "
+            f"{'yes' if sim['rtf'] >= 2 else 'NO':>5}"
+        )
+        lines.append(
+            f"{'  simulated / wall [s]':<46} "
+            f"{sim['simulated_s']:>5.2f} / {sim['wall_s']:<6.2f}"
+        )
+        lines.append(f"{'  per step [us]':<46} {sim['step_us']:>12.2f}")
+        lines.append(
+            f"{'  RTF on CPU time (less sensitive to load)':<46} "
+            f"{_f(sim['rtf_cpu']):>12}"
+        )
+        lines.append(
+            f"{'  projected wall, full 72 s run [s]':<46} "
+            f"{sim['full_run_wall_s_projected']:>12.1f}"
+        )
+    else:
+        lines.append(f"{'simulator RTF':<46} {'unavailable':>12}  ({sim['reason']})")
+    mem = res["memory"]
+    lines.append(
+        f"{'testbed controller memory, tracemalloc [MB]':<46} "
+        f"{mem['tracemalloc_peak_mb']:>12.2f} {'<=10':>12} "
+        f"{'yes' if mem['tracemalloc_peak_mb'] <= 10 else 'NO':>5}"
+    )
+    lines.append(
+        f"{'  of which PASF delay lines [MB]':<46} {mem['pasf_delay_lines_mb']:>12.2f}"
+    )
+    lines.append(
+        f"{'  of which trajectory arrays (bench) [MB]':<46} "
+        f"{mem['trajectory_arrays_mb']:>12.2f}"
+    )
+    lines.append(
+        f"{'  RSS growth / max-RSS growth [MB]':<46} "
+        f"{_f(mem['rss_delta_mb']):>5} / {_f(mem['maxrss_delta_mb'])}"
+    )
+    met = [r for r in res["targets"] if r["met"] is not None]
+    lines += [
+        "",
+        f"targets met: {sum(r['met'] for r in met)} of {len(met)}"
+        + (
+            f" ({len(res['targets']) - len(met)} not measurable)"
+            if len(met) < len(res["targets"])
+            else ""
+        ),
+    ]
+    if "profile" in res:
+        lines += [
+            "",
+            "where the time goes (median us per tick; wrappers add ~0.1 us each)",
+        ]
+        for key, prof in res["profile"].items():
+            lines.append(
+                f"  {key}: tick {prof['tick']['median_us']:.2f} us "
+                f"(wrapped {prof['wrapped_tick']['median_us']:.2f})"
+            )
+            for name, s in prof["parts"].items():
+                lines.append(f"    {name:<52} {_f(s['median_us']):>8}")
+        sp = res.get("simulator_profile", {})
+        if sp.get("available"):
+            lines.append(
+                f"  simulator step {sp['step_cpu_us']:.2f} us CPU: controller "
+                f"{sp['controller_median_us']:.2f} us (median, "
+                f"{100 * sp['controller_share']:.0f} %), simulator itself "
+                f"{sp['simulator_us_per_step']:.2f} us"
+            )
+    return "\n".join(lines)
+
+
+def run(ticks: int, quick: bool, profile: bool, log) -> dict:
+    """All sections; returns the JSON-ready result."""
+    warmup = 200 if quick else 2000
+    rounds = 4 if quick else 20
+    res: dict = {
+        "schema": SCHEMA,
+        "quick": quick,
+        "ticks": ticks,
+        "warmup": warmup,
+        "rounds": rounds,
+        "dt": DT,
+    }
+    res["machine"] = machine_info()
+    res["timer_overhead_us"] = timer_overhead_ns() * 1e-3
+    log("memory ...")
+    res["memory"] = measure_memory(1000)
+    log("control ticks ...")
+    res["ticks_us"] = measure_ticks(ticks, warmup, rounds, log)
+    log("PASF ...")
+    res["pasf"] = measure_pasf(ticks, 1 if quick else 5)
+    log("simulator ...")
+    res["simulator"] = measure_simulator(0.2 if quick else 2.0)
+    if profile:
+        log("profile ...")
+        res["profile"] = measure_profile(max(ticks // 5, 500), warmup)
+        res["simulator_profile"] = profile_simulator(0.1 if quick else 0.5)
+    try:
+        res["loadavg_end"] = list(os.getloadavg())
+    except OSError:  # pragma: no cover
+        res["loadavg_end"] = None
+    res["targets"] = evaluate_targets(res)
+    return res
+
+
+def _json_default(obj):
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(type(obj).__name__)
+
+
+def _clean(obj):
+    """NaN/inf -> None so that the JSON is strict."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", metavar="FILE", help="write all figures to FILE")
+    ap.add_argument("--ticks", type=int, default=None, help="timed ticks per row")
+    ap.add_argument("--quick", action="store_true", help="~1000 ticks, short runs")
+    ap.add_argument("--profile", action="store_true", help="time the parts of a tick")
+    args = ap.parse_args(argv)
+    ticks = args.ticks if args.ticks is not None else (1000 if args.quick else 10000)
+    if ticks < 10:
+        ap.error(f"--ticks: expected at least 10, got {ticks}")
+
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    res = run(ticks, args.quick, args.profile, log)
+    print(format_report(res))
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w") as fh:
+            json.dump(_clean(res), fh, indent=2, default=_json_default, allow_nan=False)
+        log(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
