@@ -304,8 +304,9 @@ def summarize(
       reported as ``during_push``);
     * level 1 z (grasp): the ball force stays within 10 % of its steady value
       from 20 s to the end, the push included;
-    * level 2 x, y, z (positioning): RMS tracking error below 1 mm before and
-      after the push (for the proposed method: of the periodic part; its error
+    * level 2 x, y, z (positioning): RMS tracking error of the coordinate the
+      controller regulates (``zbar``; for the proposed method its periodic part)
+      below 1 mm before and after the push (the periodic part's error
       during the push, where the PASF lets about ``2 p2`` of the aperiodic
       displacement per period into the periodic part, is ``during_push``);
     * level 2 x, y, z (aperiodic compliance): under the push, a displacement per
@@ -366,13 +367,14 @@ def summarize(
         )
         for ax in "xyz":
             key = f"L2 {ax}"
-            table = "rms_periodic_error" if m == "proposed" else "rms_error"
-            what = "periodic-part" if m == "proposed" else "task"
+            table = "rms_periodic_error"
+            what = "periodic part" if m == "proposed" else "zbar"
             worst = max(num[table][w][key] for w in calm)
             tasks.append(
                 {
                     "task": f"L2 upper {ax} (periodic positioning)",
-                    "criterion": f"RMS {what} tracking error < 1 mm before and after the push",
+                    "criterion": f"RMS tracking error of the controlled coordinate ({what}) "
+                    "< 1 mm before and after the push",
                     "measured": worst,
                     "during_push": num[table]["during"][key],
                     "realized": bool(worst < mm),
@@ -459,6 +461,45 @@ def run_experiment(
         path = out / f"log_{method}.npz"
         log.save(path)
         files.append(str(path))
+    summary = report(logs, out, t1=t1, t0=t0, dt=dt, quick=quick, html=html, figures=figures)
+    summary["wall_time_s"] = timing
+    summary["real_time_factor"] = {m: (t1 - t0) / s for m, s in timing.items()}
+    summary["files"] = files + summary["files"]
+    with open(out / "summary.json", "w") as fh:
+        json.dump(summary, fh, indent=2, default=_json_default)
+    return summary
+
+
+def report(
+    logs: dict,
+    out_dir: str | Path,
+    *,
+    t1: float,
+    t0: float,
+    dt: float,
+    quick: bool = False,
+    html: bool = True,
+    figures: bool = True,
+) -> dict:
+    """Summarize two runs and write the figures, the HTML and ``summary.json``.
+
+    Args:
+        logs: ``{"conventional": Log, "proposed": Log}`` (e.g. loaded with
+            :meth:`papc.sim.Log.load` from a previous run).
+        out_dir: Output folder.
+        t1: End time of the runs [s].
+        t0: Start time [s].
+        dt: Step [s].
+        quick: Whether these are quick runs (recorded in the summary).
+        html: Write the meshcat animation.
+        figures: Write the PNG figures.
+
+    Returns:
+        The summary, with ``files`` listing what was written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[str] = []
     summary = summarize(logs, t1=t1)
     summary["setup"] = {
         "dt": dt,
@@ -470,8 +511,6 @@ def run_experiment(
         "paper": {k: getattr(PAPER, k) for k in PAPER.__dataclass_fields__},
     }
     summary["level1_max_difference_before_push_m"] = _level1_difference(logs, PAPER.push_start)
-    summary["wall_time_s"] = timing
-    summary["real_time_factor"] = {m: (t1 - t0) / s for m, s in timing.items()}
     if figures:
         from . import plots
 
@@ -497,9 +536,12 @@ def run_experiment(
     if html:
         from .viz import export_html
 
-        setup = build("proposed", dt=dt, t0=t0, t1=t1)
         path = out / "dual_xyz_grasp.html"
-        export_html(setup.robot, logs["proposed"], path, push_frames={"push": "upper_tip", "ball": "lower_tip"}
+        export_html(
+            load_robot("dual_xyz", gravity=False),
+            logs["proposed"],
+            path,
+            push_frames={"push": "upper_tip", "ball": "upper_tip"},
         )
         files.append(str(path))
     summary["files"] = files + [str(out / "summary.json")]

@@ -397,9 +397,12 @@ class _Log:
     forces: dict[str, np.ndarray]
 
     def push_mask(self) -> np.ndarray:
+        """Samples where a push acts: forces named ``push*`` (the simulator's and
+        the scenarios' names for pushes), not contacts such as the ball."""
         mask = np.zeros(self.t.shape[0], dtype=bool)
-        for f in self.forces.values():
-            mask |= np.any(np.abs(f) > 0.0, axis=1)
+        for name, f in self.forces.items():
+            if name.startswith("push"):
+                mask |= np.any(np.abs(f) > 0.0, axis=1)
         return mask
 
     def command(self, j: int, separated: bool) -> np.ndarray:
@@ -602,7 +605,7 @@ def tracking_figure(
       ``zp_cmd + za_cmd`` (dashed) and ``x``: two lines.
     - Conventional level: command ``periodic_command`` (dashed) and ``x``.
 
-    Time spans where any force in ``log.forces`` is nonzero (the push) are
+    Time spans where a push (a force named ``push*`` in ``log.forces``) is nonzero are
     shaded. One legend below the axes lists every kind of line. At most
     ``max_points`` samples per line are drawn (a uniform stride over the
     shown window; smooth signals logged at 10 kHz lose nothing visible).
