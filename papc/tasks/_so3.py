@@ -1,4 +1,4 @@
-"""Small SO(3) helpers for the orientation tasks (pure numpy).
+"""Small SO(3) helpers for the orientation tasks (numpy; compiled by numba).
 
 Pinocchio gives ``log3`` and its Jacobian ``Jlog3`` (the inverse right Jacobian,
 ``d log3(R)/dt = Jlog3(R) w_body``); the orientation tasks also need the time
@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._kernel import _jit
 
+
+@_jit
 def skew(w: np.ndarray) -> np.ndarray:
     """The cross-product matrix ``[w]x`` of a 3-vector."""
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+@_jit
 def _c_and_dc_over_theta(theta: float) -> tuple[float, float]:
     """``c(t) = 1/t^2 - (1 + cos t)/(2 t sin t)`` and ``c'(t)/t``, stable near 0."""
     if theta < 1e-2:
@@ -31,18 +35,40 @@ def _c_and_dc_over_theta(theta: float) -> tuple[float, float]:
     return c, dc / theta
 
 
+@_jit
 def jlog3(r: np.ndarray) -> np.ndarray:
     """``Jlog3`` from the rotation vector ``r`` (same as ``pinocchio.Jlog3``)."""
-    theta = float(np.linalg.norm(r))
+    theta = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
     c, _ = _c_and_dc_over_theta(theta)
     A = skew(r)
     return np.eye(3) + 0.5 * A + c * (A @ A)
 
 
+@_jit
 def jlog3_dot(r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
     """Time derivative of :func:`jlog3` along ``r(t)`` with velocity ``r_dot``."""
-    theta = float(np.linalg.norm(r))
+    theta = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
     c, dc_over_t = _c_and_dc_over_theta(theta)
     A = skew(r)
     Ad = skew(r_dot)
-    return 0.5 * Ad + dc_over_t * float(r @ r_dot) * (A @ A) + c * (Ad @ A + A @ Ad)
+    rr = r[0] * r_dot[0] + r[1] * r_dot[1] + r[2] * r_dot[2]
+    return 0.5 * Ad + dc_over_t * rr * (A @ A) + c * (Ad @ A + A @ Ad)
+
+
+@_jit
+def orientation_terms(R, Jw, dJw, v, r, w):  # pragma: no cover - compiled
+    """Jacobian and its derivative of ``r = log3(R_ref^T R)`` (3 rows each).
+
+    ``J = Jlog3(r) R^T Jw`` and ``dJ/dt = dJlog3 R^T Jw + Jlog3 (-R^T [w]x Jw +
+    R^T dJw)``, where ``Jw`` maps ``v`` to the world angular velocity of ``R``
+    relative to the (world-fixed or moving) reference and ``w`` is the world
+    angular velocity of ``R`` itself (``d(R^T)/dt X = -R^T (w x X)``).
+    """
+    Jl = jlog3(r)
+    Rt = R.T.copy()
+    RtJw = Rt @ Jw
+    J = Jl @ RtJw
+    r_dot = J @ v
+    inner = Rt @ (dJw - skew(w) @ Jw)
+    Jd = jlog3_dot(r, r_dot) @ RtJw + Jl @ inner
+    return J, Jd

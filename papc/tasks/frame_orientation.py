@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from .._checks import as_matrix
 from ..exceptions import ParameterError
-from ._so3 import jlog3, jlog3_dot
+from ._so3 import orientation_terms
 from .base import Task, parse_axes
 
 if TYPE_CHECKING:
@@ -90,14 +90,9 @@ class FrameOrientation(Task):
         Jw = robot.frame_jacobian(self.frame_id)[3:]
         dJw = robot.frame_jacobian_dot(self.frame_id)[3:]
         r = pin.log3(self.reference.T @ R)
-        Jl = jlog3(r)
-        RtJw = R.T @ Jw
-        Jr = Jl @ RtJw
-        w = Jw @ robot.v  # world angular velocity
-        r_dot = Jr @ robot.v
-        # d(R^T)/dt X = -R^T (w x X)
-        dRt_Jw = -R.T @ np.cross(w, Jw, axis=0)
-        Jd = jlog3_dot(r, r_dot) @ RtJw + Jl @ (dRt_Jw + R.T @ dJw)
+        # J = Jlog3 R^T Jw; dJ = dJlog3 R^T Jw + Jlog3 (d(R^T) Jw + R^T dJw),
+        # d(R^T)/dt X = -R^T (w x X), w = Jw v the world angular velocity
+        Jr, Jd = orientation_terms(R, Jw, dJw, robot.v, r, Jw @ robot.v)
         rows = self._rows
         x[:] = r[rows]
         J[:] = Jr[rows]

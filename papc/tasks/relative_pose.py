@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ParameterError
-from ._so3 import jlog3, jlog3_dot
+from ._so3 import orientation_terms
 from .base import Task, parse_axes
 from .frame_orientation import check_rotation
 from .relative_position import relative_position_terms
@@ -102,13 +102,8 @@ class RelativePose(Task):
         # relative body angular velocity R_a^T (w_a - w_b)
         Jw = Ja - Jb
         dJw = dJa - dJb
-        wa = Ja @ v
         r = pin.log3(self.reference.T @ Rb.T @ Ra)
-        Jl = jlog3(r)
-        RtJw = Ra.T @ Jw
-        Jr = Jl @ RtJw
-        r_dot = Jr @ v
-        Jd = jlog3_dot(r, r_dot) @ RtJw + Jl @ (Ra.T @ (dJw - np.cross(wa, Jw, axis=0)))
+        Jr, Jd = orientation_terms(Ra, Jw, dJw, v, r, Ja @ v)
         x[k:] = r[self._or]
         J[k:] = Jr[self._or]
         J_dot[k:] = Jd[self._or]

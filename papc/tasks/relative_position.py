@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..exceptions import ParameterError
+from ._so3 import skew
 from .base import Task, parse_axes
 
 if TYPE_CHECKING:
@@ -33,13 +34,13 @@ def relative_position_terms(robot: Robot, fa: int, fb: int, expressed: str):
     dJwb = dJb[3:]
     wb = Jwb @ v
     dd = Jd @ v
-    inner = Jd + np.cross(d, Jwb, axis=0)  # [d]x Jw = d x (columns of Jw)
-    # d/dt of inner
-    inner_dot = dJd + np.cross(dd, Jwb, axis=0) + np.cross(d, dJwb, axis=0)
+    Sd = skew(d)
+    inner = Jd + Sd @ Jwb  # [d]x Jw
+    inner_dot = dJd + skew(dd) @ Jwb + Sd @ dJwb  # d/dt of inner
     y = Rb.T @ d
     J = Rb.T @ inner
     # d(Rb^T)/dt X = -Rb^T (wb x X)
-    J_dot = Rb.T @ (inner_dot - np.cross(wb, inner, axis=0))
+    J_dot = Rb.T @ (inner_dot - skew(wb) @ inner)
     return y, J, J_dot
 
 

@@ -1,0 +1,786 @@
+"""The ``papc`` command: run scenarios, the paper's experiment, and checks.
+
+Subcommands:
+
+- ``papc demo``: the paper's experiment (both methods), figures, logs, summary.
+- ``papc run SCENARIO``: simulate a scenario file (or a bundled scenario) and
+  write its log, figures and, optionally, an HTML animation or a live view.
+- ``papc bode``: the PASF Bode plot (the paper's Fig. 2) for a period and rho.
+- ``papc stability``: the stability checks of a scenario's separated levels, or
+  of gains given on the command line.
+- ``papc frames ROBOT``: the joints and frames of a robot, to write tasks with.
+
+Exit status: 0 on success, 1 on an error (one line on stderr,
+``papc: error: <message>``), 2 on a usage error, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import PapcError, PapcWarning
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["build_parser", "log_summary", "main"]
+
+_PROG = "papc"
+
+
+# --------------------------------------------------------------------------- #
+# small helpers
+# --------------------------------------------------------------------------- #
+def _say(args: argparse.Namespace, *lines: str) -> None:
+    """Print unless --quiet."""
+    if not getattr(args, "quiet", False):
+        for line in lines:
+            print(line)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+def _os_message(exc: OSError) -> str:
+    what = exc.strerror or str(exc)
+    name = exc.filename
+    return f"{name}: {what}" if name else what
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Print papc's warnings as one line, others the usual way."""
+    if issubclass(category, PapcWarning):
+        print(f"{_PROG}: warning: {_one_line(str(message))}", file=sys.stderr)
+    else:
+        sys.stderr.write(
+            warnings.formatwarning(message, category, filename, lineno, line)
+        )
+
+
+def _progress(args: argparse.Namespace) -> bool | None:
+    """None (a bar only on a terminal) unless --quiet."""
+    return False if getattr(args, "quiet", False) else None
+
+
+def _floats(text: str) -> list[float]:
+    """Parse "400" or "400,400,100" into floats (argparse type)."""
+    try:
+        values = [float(x) for x in text.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a number or comma-separated numbers, got {text!r}"
+        ) from None
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    return values
+
+
+def _unit_groups(err: np.ndarray, units: Sequence[str]) -> str:
+    """``"1.2e-04 m, 3.0e-03 rad"``: the norm of the errors of each unit."""
+    parts = []
+    for unit in dict.fromkeys(units):
+        cols = [i for i, u in enumerate(units) if u == unit]
+        parts.append(f"{float(np.linalg.norm(err[..., cols])):.3g} {unit}")
+    return ", ".join(parts)
+
+
+def _rms_groups(err: np.ndarray, units: Sequence[str]) -> str:
+    """RMS over time of the error norm, per unit."""
+    parts = []
+    for unit in dict.fromkeys(units):
+        cols = [i for i, u in enumerate(units) if u == unit]
+        sq = np.sum(err[:, cols] ** 2, axis=1)
+        parts.append(f"{float(np.sqrt(np.mean(sq))):.3g} {unit}")
+    return ", ".join(parts)
+
+
+def log_summary(log: Any) -> list[str]:
+    """Lines summarizing a simulation log: final and RMS task errors per level.
+
+    The error is ``command - x`` (the sum of the periodic and aperiodic
+    commands minus the task value); for a separated level also the RMS error of
+    the periodic part ``periodic_command - zbar_p``. Norms are taken per unit
+    (metres and radians are not added).
+
+    Args:
+        log: A :class:`papc.sim.Log` (or an object with the same attributes).
+
+    Returns:
+        Human-readable lines.
+    """
+    lines: list[str] = []
+    t = np.asarray(log.t)
+    if t.size == 0:
+        return ["no samples recorded"]
+    x = np.asarray(log.x)
+    cmd = np.asarray(log.periodic_command) + np.asarray(log.aperiodic_command)
+    err = cmd - x
+    units = list(getattr(log, "units", ()) or [""] * x.shape[1])
+    names = list(getattr(log, "level_names", ()))
+    separated = list(getattr(log, "separated", ()))
+    lines.append(f"{len(t)} samples, t = {t[0]:g} .. {t[-1]:g} s")
+    for i, (a, b) in enumerate(getattr(log, "level_slices", ())):
+        name = names[i] if i < len(names) else f"level {i + 1}"
+        sep = bool(separated[i]) if i < len(separated) else False
+        u = units[a:b]
+        e = err[:, a:b]
+        line = (
+            f"level {i + 1} {name!r} ({'separated' if sep else 'conventional'}): "
+            f"final error {_unit_groups(e[-1], u)}; RMS {_rms_groups(e, u)}"
+        )
+        if sep:
+            ep = (
+                np.asarray(log.periodic_command)[:, a:b]
+                - np.asarray(log.periodic)[:, a:b]
+            )
+            line += f"; periodic-part RMS {_rms_groups(ep, u)}"
+        lines.append(line)
+    sat = np.asarray(getattr(log, "saturated", np.zeros(0)), dtype=bool)
+    if sat.any():
+        lines.append(f"torque saturated in {int(sat.sum())} of {sat.size} samples")
+    rank = np.asarray(getattr(log, "rank_deficient", np.zeros(0)), dtype=bool)
+    if rank.any():
+        per = rank.reshape(len(t), -1).sum(axis=0)
+        lost = ", ".join(f"level {i + 1}: {int(n)}" for i, n in enumerate(per) if n)
+        lines.append(f"rank lost in samples ({lost})")
+    lim = getattr(log, "limit_violations", {}) or {}
+    if lim.get("position_ticks") or lim.get("velocity_ticks"):
+        lines.append(
+            f"joint limits exceeded: position {lim.get('position_ticks', 0)} steps, "
+            f"velocity {lim.get('velocity_ticks', 0)} steps"
+        )
+    return lines
+
+
+# --------------------------------------------------------------------------- #
+# subcommands
+# --------------------------------------------------------------------------- #
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .experiment import run_experiment
+
+    out = Path(args.out)
+    _say(
+        args,
+        f"running the paper's experiment ({'quick' if args.quick else 'full'}) "
+        f"into {out}/ ...",
+    )
+    summary = run_experiment(out, quick=args.quick, progress=_progress(args))
+    methods = summary.get("methods", {}) if isinstance(summary, dict) else {}
+    files: list[str] = []
+    if isinstance(summary, dict):
+        files.extend(str(f) for f in summary.get("files", []) or [])
+    for name, info in methods.items():
+        if isinstance(info, dict):
+            files.extend(str(f) for f in (info.get("files") or []))
+        realized = info.get("tasks_realized") if isinstance(info, dict) else None
+        total = info.get("tasks_evaluated") if isinstance(info, dict) else None
+        of = f" of {total}" if total is not None else ""
+        print(f"{name}: {realized if realized is not None else '?'}{of} tasks realized")
+        if not args.quiet and isinstance(info, dict):
+            for task in info.get("tasks", []) or []:
+                if not isinstance(task, dict):
+                    continue
+                mark = "x" if task.get("realized") else " "
+                measured = task.get("measured")
+                num = f" ({measured:.3g})" if isinstance(measured, float) else ""
+                note = f" - {task['note']}" if task.get("note") else ""
+                print(f"  [{mark}] {task.get('task', '?')}{num}{note}")
+    if files:
+        _say(args, "wrote:", *(f"  {f}" for f in dict.fromkeys(files)))
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+
+    # meshes only when something will draw the robot (they take a while to load)
+    geometry = bool(args.html or args.live)
+    scn = load_scenario(args.scenario, duration=args.duration, geometry=geometry)
+    if scn.output.html and not geometry:
+        scn = load_scenario(args.scenario, duration=args.duration, geometry=True)
+    opts = scn.output
+    out = Path(args.out) if args.out else (opts.dir or Path("papc_out") / scn.name)
+    _say(args, scn.describe())
+    log = scn.run(progress=_progress(args))
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    if scn.source is not None:
+        copy = out / "scenario.toml"
+        if copy.resolve() != scn.source.resolve():
+            shutil.copyfile(scn.source, copy)
+            written.append(copy)
+    if opts.npz or not (opts.csv or args.csv):
+        path = out / "log.npz"
+        log.save(path)
+        written.append(path)
+    if opts.csv or args.csv:
+        path = out / "log.csv"
+        log.to_csv(path)
+        written.append(path)
+    if opts.figures and not args.no_figures:
+        from .plots import save_figure, tracking_figure
+
+        path = out / "tracking.png"
+        save_figure(tracking_figure(log, title=scn.description or scn.name), path)
+        written.append(path)
+    if opts.html or args.html:
+        from .viz import export_html
+
+        path = out / "animation.html"
+        frames = {
+            d.name: getattr(d, "frame", None) or getattr(d, "frame_a", None)
+            for d in scn.simulator.disturbances
+        }
+        export_html(
+            scn.robot,
+            log,
+            path,
+            title=scn.name,
+            push_frames={k: f for k, f in frames.items() if isinstance(f, str)},
+        )
+        written.append(path)
+    _say(args, *log_summary(log))
+    _say(args, "wrote:", *(f"  {p}" for p in written))
+    if args.live:
+        _live(scn.robot, log)
+    return 0
+
+
+def _live(robot: Any, log: Any) -> None:
+    from .viz import close_viewer, live
+
+    interactive = sys.stdin.isatty()
+    viz = live(robot)
+    try:
+        print(f"meshcat viewer: {viz.viewer.url()}")
+        if interactive:
+            input("open it, then press Enter to play the motion ")
+        zmq = getattr(getattr(viz.viewer, "window", None), "zmq_url", None)
+        live(robot, log, zmq_url=zmq)
+        if interactive:
+            input("press Enter to quit ")
+    finally:
+        close_viewer(viz)
+
+
+def _cmd_bode(args: argparse.Namespace) -> int:
+    from .plots import save_bode
+
+    path = save_bode(args.out, args.period, args.rho, dt=args.dt)
+    print(f"wrote {path}")
+    return 0
+
+
+def _stability_levels(args: argparse.Namespace) -> list[tuple[Any, ...]]:
+    """``(label, report, index, level, dim)`` per separated level of a scenario."""
+    from .scenario import load_scenario
+    from .stability import check_gains
+
+    scn = load_scenario(args.scenario, geometry=False)
+    ctrl = scn.controller
+    dt = args.dt if args.dt is not None else ctrl.dt
+    out = []
+    for i, (lv, dim) in enumerate(zip(ctrl.levels, ctrl.dims, strict=True)):
+        if not lv.separated:
+            continue
+        kpp, kpv = lv.periodic.vectors(dim, f"levels[{i}].periodic")
+        kap, kav = lv.aperiodic.vectors(dim, f"levels[{i}].aperiodic")
+        report = check_gains(kpp, kpv, kap, kav, lv.period, lv.rho, dt=dt)
+        out.append((f"level {i + 1} {lv.name!r}", report, i, lv, dim))
+    if not out:
+        raise PapcError(
+            f"{args.scenario}: no separated level (periodic/aperiodic gains) to check"
+        )
+    return out
+
+
+def _cmd_stability(args: argparse.Namespace) -> int:
+    from .stability import check_gains
+
+    gains = (args.kpp, args.kpv, args.kap, args.kav, args.period, args.rho)
+    if args.scenario is not None:
+        if any(g is not None for g in gains):
+            raise _UsageError(
+                "give a scenario or --kpp/--kpv/--kap/--kav/--period/--rho, not both"
+            )
+        levels = _stability_levels(args)
+        if args.json:
+            data = {
+                "scenario": args.scenario,
+                "hurwitz": all(r.hurwitz for _, r, *_ in levels),
+                "theorem1_conditions_met": all(
+                    r.theorem1_conditions_met for _, r, *_ in levels
+                ),
+                "exact_stable": all(r.exact_stable for _, r, *_ in levels),
+                "levels": [
+                    {"level": i, "name": lv.name, **r.to_dict()}
+                    for _, r, i, lv, _ in levels
+                ],
+            }
+            print(json.dumps(data, indent=2))
+        else:
+            for label, report, *_ in levels:
+                print(f"== {label}")
+                print(report.format_text())
+                print()
+        return 0
+    missing = [
+        f"--{n}"
+        for n, g in zip(
+            ("kpp", "kpv", "kap", "kav", "period", "rho"), gains, strict=True
+        )
+        if g is None
+    ]
+    if missing:
+        raise _UsageError(
+            f"expected a scenario file, or all of --kpp --kpv --kap --kav --period "
+            f"--rho; missing {' '.join(missing)}"
+        )
+
+    def gain(values: list[float]) -> float | np.ndarray:
+        # one number applies to every coordinate
+        return values[0] if len(values) == 1 else np.array(values)
+
+    report = check_gains(
+        gain(args.kpp),
+        gain(args.kpv),
+        gain(args.kap),
+        gain(args.kav),
+        args.period,
+        args.rho,
+        dt=args.dt,
+    )
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        print(report.format_text())
+    return 0
+
+
+def _joint_kind(short: str) -> str:
+    """``JointModelRZ`` -> ``revolute z`` (and so on)."""
+    name = short.removeprefix("JointModel")
+    special = {
+        "FreeFlyer": "free-flyer",
+        "Spherical": "spherical",
+        "SphericalZYX": "spherical (zyx)",
+        "Planar": "planar",
+        "RevoluteUnaligned": "revolute (unaligned axis)",
+        "RevoluteUnboundedUnaligned": "continuous (unaligned axis)",
+        "PrismaticUnaligned": "prismatic (unaligned axis)",
+        "Translation": "translation",
+        "Composite": "composite",
+        "Mimic": "mimic",
+        "Helical": "helical",
+        "HelicalUnaligned": "helical (unaligned axis)",
+        "Universal": "universal",
+    }
+    if name in special:
+        return special[name]
+    for prefix in ("RUB", "R", "P", "H"):
+        if name.startswith(prefix) and name[len(prefix) :].lower() in ("x", "y", "z"):
+            kind = {"RUB": "continuous", "R": "revolute", "P": "prismatic"}.get(
+                prefix, "helical"
+            )
+            return f"{kind} {name[len(prefix) :].lower()}"
+    return name
+
+
+def _cmd_frames(args: argparse.Namespace) -> int:
+    import pinocchio as pin
+
+    from .robot import load_robot
+
+    robot = load_robot(args.robot, locked_joints=args.locked_joints, geometry=False)
+    model = robot.model
+    joints = []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        lo = model.lowerPositionLimit[jm.idx_q : jm.idx_q + jm.nq]
+        hi = model.upperPositionLimit[jm.idx_q : jm.idx_q + jm.nq]
+        eff = model.effortLimit[jm.idx_v : jm.idx_v + jm.nv]
+        joints.append(
+            {
+                "name": model.names[jid],
+                "type": _joint_kind(jm.shortname()),
+                "nq": jm.nq,
+                "nv": jm.nv,
+                "index_v": jm.idx_v,
+                "lower": [float(x) for x in lo],
+                "upper": [float(x) for x in hi],
+                "effort": [float(x) for x in eff],
+            }
+        )
+    kinds = {
+        pin.FrameType.BODY: "body",
+        pin.FrameType.JOINT: "joint",
+        pin.FrameType.FIXED_JOINT: "fixed joint",
+        pin.FrameType.OP_FRAME: "operational",
+        pin.FrameType.SENSOR: "sensor",
+    }
+    frames = []
+    for f in model.frames:
+        if f.name == "universe":
+            continue
+        frames.append(
+            {
+                "name": f.name,
+                "type": kinds.get(f.type, str(f.type)),
+                "parent_joint": model.names[f.parentJoint],
+            }
+        )
+    if args.json:
+        data = {
+            "robot": robot.name,
+            "urdf": str(robot.urdf_path) if robot.urdf_path else None,
+            "nq": robot.nq,
+            "nv": robot.nv,
+            "control_coordinates": list(robot.joint_names),
+            "joints": joints,
+            "frames": frames,
+        }
+        print(json.dumps(data, indent=2))
+        return 0
+    print(f"{robot.name}: nq = {robot.nq}, nv = {robot.nv} ({robot.urdf_path})")
+    if robot.actuator_map is not None:
+        print(f"control coordinates (actuators): {', '.join(robot.joint_names)}")
+    print()
+    print(f"joints ({len(joints)}):")
+    w = max(len(j["name"]) for j in joints)
+    for j in joints:
+        rng = ", ".join(
+            f"[{lo:.4g}, {hi:.4g}]"
+            for lo, hi in zip(j["lower"], j["upper"], strict=True)
+        )
+        eff = ", ".join(f"{e:.4g}" for e in j["effort"])
+        print(
+            f"  {j['index_v']:>3}  {j['name']:<{w}}  {j['type']:<14} limits {rng}  "
+            f"effort {eff}"
+        )
+    print()
+    print(f"frames ({len(frames)}):")
+    w = max(len(f["name"]) for f in frames)
+    for f in frames:
+        print(f"  {f['name']:<{w}}  {f['type']:<12} on joint {f['parent_joint']}")
+    return 0
+
+
+# --------------------------------------------------------------------------- #
+# the parser
+# --------------------------------------------------------------------------- #
+class _UsageError(Exception):
+    """A combination of arguments argparse cannot express (exit status 2)."""
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=32)
+        # argparse under-measures indented subcommand names ("stability"), which
+        # would wrap their help onto the next line
+        self._action_max_length = 14
+
+
+def _bundled_list() -> str:
+    try:
+        from .scenario import bundled_scenarios
+
+        names = bundled_scenarios()
+    except Exception:  # pragma: no cover - help must never fail
+        names = ()
+    return ", ".join(names) if names else "none"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``papc`` argument parser (all subcommands)."""
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog=_PROG,
+        formatter_class=_Formatter,
+        description=(
+            "Torque control of redundant robots with prioritized and separated "
+            "periodic/aperiodic tasks\n(Muramatsu & Hino, IEEE Access 11, 2023)."
+        ),
+        epilog=(
+            "examples:\n"
+            "  papc demo --quick                 the paper's experiment, shortened\n"
+            "  papc run panda_wiggle --html      a bundled scenario, with animation\n"
+            "  papc run my.toml --duration 2     a scenario file, first 2 s\n"
+            "  papc bode --period 3 --rho 0.01   the PASF Bode plot (Fig. 2)\n"
+            "  papc stability my.toml            stability of its separated levels\n"
+            "  papc frames panda                 frames and joints to write tasks\n"
+            "\n"
+            "exit status: 0 ok, 1 error, 2 usage error, 130 interrupted.\n"
+            "scenario files: see docs/scenarios.md."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"papc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+
+    # demo ------------------------------------------------------------------
+    p = sub.add_parser(
+        "demo",
+        formatter_class=_Formatter,
+        help="run the paper's experiment (conventional vs proposed)",
+        description=(
+            "Run the paper's experiment on the bundled dual_xyz testbed with both "
+            "methods\n(conventional priority control and the proposed "
+            "periodic/aperiodic separation),\nwrite logs, figures, an HTML "
+            "animation and summary.json, and print how many\ntasks each method "
+            "realizes."
+        ),
+        epilog=(
+            "examples:\n"
+            "  papc demo --quick            dt = 1 ms, -4 s .. 45 s (a minute or so)\n"
+            "  papc demo --out results/     the full run, dt = 0.1 ms, -12 s .. 60 s"
+        ),
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="papc_out/demo",
+        help="output folder (default: papc_out/demo)",
+    )
+    p.add_argument("--quick", action="store_true", help="shorter, coarser run")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bars, headline numbers only"
+    )
+    p.set_defaults(func=_cmd_demo)
+
+    # run -------------------------------------------------------------------
+    p = sub.add_parser(
+        "run",
+        formatter_class=_Formatter,
+        help="simulate a scenario file",
+        description=(
+            "Load a scenario (a TOML file, see docs/scenarios.md, or the name of a "
+            "bundled\nscenario), simulate it, write the log (log.npz, log.csv), "
+            "the tracking figure\n(tracking.png) and optionally an HTML animation, "
+            "and print the final and RMS\ntask errors per level.\n\n"
+            f"bundled scenarios: {_bundled_list()}"
+        ),
+        epilog=(
+            "examples:\n"
+            "  papc run panda_wiggle\n"
+            "  papc run examples/scenarios/ur5_circle.toml --out out/ur5 --html\n"
+            "  papc run my.toml --duration 1 --quiet --csv\n"
+            "  papc run baxter_dual_arm --live      meshcat viewer in the browser"
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="a .toml file or bundled name")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder (default: [output] dir, else papc_out/<name>)",
+    )
+    p.add_argument(
+        "--html", action="store_true", help="also write animation.html (meshcat)"
+    )
+    p.add_argument("--csv", action="store_true", help="also write log.csv")
+    p.add_argument(
+        "--no-figures", action="store_true", help="do not write tracking.png"
+    )
+    p.add_argument(
+        "--live", action="store_true", help="play the motion in a meshcat viewer"
+    )
+    p.add_argument(
+        "--duration",
+        metavar="S",
+        type=float,
+        help="simulate only S seconds from t0 [s]",
+    )
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=_cmd_run)
+
+    # bode ------------------------------------------------------------------
+    p = sub.add_parser(
+        "bode",
+        formatter_class=_Formatter,
+        help="plot the PASF frequency response (Fig. 2)",
+        description=(
+            "Plot gain and phase of the periodic-pass filter Fp and the "
+            "aperiodic-pass\nfilter Fa = 1 - Fp of the PASF (eq. 26) against "
+            "angular frequency [rad/s];\nwith --dt also the sampled filter."
+        ),
+        epilog=(
+            "examples:\n"
+            "  papc bode --period 3 --rho 0.01                  the paper's Fig. 2\n"
+            "  papc bode --period 2 --rho 0.1 --dt 1e-3 --out bode.pdf"
+        ),
+    )
+    p.add_argument(
+        "--period", type=float, required=True, metavar="P", help="PASF period [s]"
+    )
+    p.add_argument(
+        "--rho",
+        type=float,
+        required=True,
+        metavar="R",
+        help="separation frequency [rad/s]",
+    )
+    p.add_argument(
+        "--dt", type=float, metavar="DT", help="also draw the sampled filter [s]"
+    )
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        default="pasf_bode.png",
+        help="output image (default: pasf_bode.png; format from the suffix)",
+    )
+    p.set_defaults(func=_cmd_bode)
+
+    # stability -------------------------------------------------------------
+    p = sub.add_parser(
+        "stability",
+        formatter_class=_Formatter,
+        help="check the stability of separated gains",
+        description=(
+            "Check the stability of the separated periodic/aperiodic loop, "
+            "coordinate by\ncoordinate: the paper's hypothesis (A + p2 Ap "
+            "Hurwitz), the proof's conditions\n(41), the exact test on the "
+            "characteristic quasi-polynomial, and the sampled\nloop. Give a "
+            "scenario (every separated level is checked, at its dt) or the\ngains "
+            "and PASF parameters. Note: Theorem 1 of the paper is false as "
+            "stated;\nthe exact test is the verdict."
+        ),
+        epilog=(
+            "examples:\n"
+            "  papc stability panda_wiggle\n"
+            "  papc stability --kpp 6400,6400,100 --kpv 480,480,80 "
+            "--kap 900,900,400 \\\n"
+            "                 --kav 450,450,40 --period 3 --rho 0.01 --dt 1e-4\n"
+            "  papc stability my.toml --json"
+        ),
+    )
+    p.add_argument(
+        "scenario", nargs="?", metavar="SCENARIO", help="a .toml file or bundled name"
+    )
+    for name, what in (
+        ("kpp", "periodic position gain(s) [1/s^2]"),
+        ("kpv", "periodic velocity gain(s) [1/s]"),
+        ("kap", "aperiodic position gain(s) [1/s^2]"),
+        ("kav", "aperiodic velocity gain(s) [1/s]"),
+    ):
+        p.add_argument(
+            f"--{name}",
+            type=_floats,
+            metavar="K[,K...]",
+            help=f"{what}, per coordinate",
+        )
+    p.add_argument("--period", type=float, metavar="P", help="PASF period [s]")
+    p.add_argument(
+        "--rho", type=float, metavar="R", help="separation frequency [rad/s]"
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        metavar="DT",
+        help="sampling step of the sampled check [s] (default: the scenario's)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_stability)
+
+    # frames ----------------------------------------------------------------
+    p = sub.add_parser(
+        "frames",
+        formatter_class=_Formatter,
+        help="list a robot's joints and frames",
+        description=(
+            "List the joints (type, limits, effort) and frames (type, parent "
+            "joint) of a robot:\na bundled model (dual_xyz), an "
+            "example-robot-data name (panda, ur5, baxter, ...)\nor a URDF file. "
+            "Tasks name these frames; q0 and posture tables name the joints."
+        ),
+        epilog=(
+            "examples:\n"
+            "  papc frames panda --locked-joints panda_finger_joint1 "
+            "panda_finger_joint2\n"
+            "  papc frames robots/dual_xyz/dual_xyz.urdf\n"
+            "  papc frames ur5 --json"
+        ),
+    )
+    p.add_argument("robot", metavar="ROBOT", help="robot name or URDF path")
+    p.add_argument(
+        "--locked-joints",
+        nargs="+",
+        default=[],
+        metavar="JOINT",
+        help="joints to lock (removed from the model)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_frames)
+    return parser
+
+
+# --------------------------------------------------------------------------- #
+# entry point
+# --------------------------------------------------------------------------- #
+def _error(message: str) -> None:
+    print(f"{_PROG}: error: {_one_line(message)}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``papc`` command.
+
+    Args:
+        argv: Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns:
+        The exit status: 0 on success, 1 on an error (a :class:`PapcError`, a
+        file that cannot be read or written), 2 on a usage error, 130 when
+        interrupted (Ctrl-C).
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 2)
+    if getattr(args, "func", None) is None:
+        parser.print_usage(sys.stderr)
+        _error("expected a command (demo, run, bode, stability, frames)")
+        return 2
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
+    except KeyboardInterrupt:
+        print(f"{_PROG}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `papc frames panda | head`: stop quietly
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):  # pragma: no cover - stdout not a real file
+            pass
+        return 1
+    except _UsageError as exc:
+        parser.print_usage(sys.stderr)
+        _error(str(exc))
+        return 2
+    except PapcError as exc:
+        _error(str(exc))
+        return 1
+    except OSError as exc:
+        _error(_os_message(exc))
+        return 1
+    except tomllib.TOMLDecodeError as exc:  # one that escaped wrapping
+        _error(f"malformed TOML: {exc}")
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
