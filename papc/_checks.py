@@ -91,25 +91,37 @@ def positive(value: object, name: str, *, allow_zero: bool = False) -> float:
     return x
 
 
-def gain_vector(value: object, size: int, name: str) -> np.ndarray:
+def gain_vector(
+    value: object, size: int, name: str, *, what: str = "gains", strict: bool = False
+) -> np.ndarray:
     """Return a gain as a vector of ``size`` finite, non-negative entries.
 
     Args:
         value: A scalar (applied to every coordinate) or a sequence of ``size``.
         size: Number of task coordinates.
         name: Argument name used in error messages.
+        what: What the values are, for messages (e.g. ``"limits"``).
+        strict: Require entries > 0 instead of >= 0.
 
     Raises:
-        ShapeError: If a sequence has the wrong length.
+        ShapeError: If a sequence has the wrong length or is not numeric.
         NonFiniteError: If an entry is NaN or infinite.
-        ParameterError: If an entry is negative.
+        ParameterError: If an entry is negative (or zero with ``strict``).
     """
-    arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
-    if np.ndim(arr) == 0:
+    if isinstance(value, bool):
+        raise ParameterError(f"{name}: expected a number or {size} numbers, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(
+            f"{name}: expected a number or a vector of {size} numbers, got {value!r}"
+        ) from exc
+    if arr.ndim == 0:
         arr = np.full(size, float(arr))
     arr = as_vector(arr, size, name)
-    if np.any(arr < 0):
-        raise ParameterError(f"{name}: expected gains >= 0, got {arr.tolist()}")
+    if np.any(arr <= 0) if strict else np.any(arr < 0):
+        bound = "> 0" if strict else ">= 0"
+        raise ParameterError(f"{name}: expected {what} {bound}, got {arr.tolist()}")
     return arr
 
 

@@ -46,6 +46,7 @@ from ._checks import as_vector, gain_vector, positive
 from .commands import Command, Constant, as_command
 from .exceptions import (
     ModelError,
+    NonFiniteError,
     ParameterError,
     RankLossWarning,
     SaturationWarning,
@@ -453,10 +454,9 @@ class Controller:
         elif torque_limit is True:
             self.torque_limit = robot.effort_limit
         else:
-            lim = gain_vector(torque_limit, n, "torque_limit")
-            if np.any(lim <= 0):
-                raise ParameterError(f"torque_limit: expected limits > 0, got {lim.tolist()}")
-            self.torque_limit = lim
+            self.torque_limit = gain_vector(
+                torque_limit, n, "torque_limit", what="limits", strict=True
+            )
         # preallocated tick buffers
         self._x = np.zeros(m)
         self._J = np.zeros((m, n))
@@ -523,6 +523,7 @@ class Controller:
             if f is not None:
                 f.reset()
         self._rank_lost = [False] * len(self.levels)
+        self._saturation_warned = False
         self.ticks = 0
         self.saturation_count = 0
 
@@ -548,15 +549,20 @@ class Controller:
             The torques and everything that led to them.
 
         Raises:
-            ShapeError: If ``q`` or ``v`` has the wrong shape.
-            NonFiniteError: If ``q``, ``v`` or ``t`` is not finite.
+            ShapeError: If ``q`` or ``v`` has the wrong shape, or a callable command
+                returns the wrong shape.
+            NonFiniteError: If ``q``, ``v`` or ``t`` is not finite, or a command
+                returns NaN or infinity.
+            ParameterError: If ``t`` is not a number.
         """
         q, v = self.robot.check_state(q, v)
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating, np.integer)):
+            raise ParameterError(f"t: expected a number (time [s]), got {t!r}")
         t = float(t)
         if not np.isfinite(t):
-            from .exceptions import NonFiniteError
-
             raise NonFiniteError(f"t: expected a finite time, got {t}")
+        for cmd, _, _ in self._varying_cmds:
+            cmd.evaluate(t)  # the checked path: shapes and finite values
         return self._tick(q, v, t)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:

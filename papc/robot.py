@@ -790,7 +790,15 @@ def _lock(model, vmodel, cmodel, locked, positions):
         j = model.joints[model.getJointId(jn)]
         if j.nq != 1:
             raise ParameterError(f"locked_positions: joint {jn!r} is not a 1-DOF joint")
-        q0[j.idx_q] = float(val)
+        try:
+            value = float(val)
+        except (TypeError, ValueError):
+            value = float("nan")
+        if not np.isfinite(value):
+            raise ParameterError(
+                f"locked_positions[{jn!r}]: expected a finite position, got {val!r}"
+            )
+        q0[j.idx_q] = value
     if vmodel is not None and cmodel is not None:
         model_r, (cm, vm) = pin.buildReducedModel(model, [cmodel, vmodel], ids, q0)
         return model_r, vm, cm
