@@ -221,3 +221,57 @@ def pd_torque(
     if use_null:
         qdd += N @ a_null
     tau[:] = M @ qdd + h
+
+
+@_jit
+def pasf_step(buf, i, j, frac, passthrough, x, p1, p2, out_p, out_a):  # pragma: no cover
+    """One PASF tick on the ring buffer ``buf`` (rows, 2, size); see
+    :meth:`papc.pasf.PASF.step_into` (same arithmetic, same order)."""
+    n = x.shape[0]
+    if passthrough:
+        for k in range(n):
+            buf[i, 0, k] = x[k]
+            buf[i, 1, k] = x[k]
+            out_p[k] = x[k]
+            out_a[k] = 0.0
+        return
+    for k in range(n):
+        if frac == 0.0:
+            xd = buf[i, 0, k]
+            pd = buf[i, 1, k]
+        else:
+            xd = (buf[i, 0, k] - buf[j, 0, k]) * frac + buf[j, 0, k]
+            pd = (buf[i, 1, k] - buf[j, 1, k]) * frac + buf[j, 1, k]
+        p = pd * p1 + (x[k] + xd) * p2
+        out_p[k] = p
+        out_a[k] = x[k] - p
+        buf[i, 0, k] = x[k]
+        buf[i, 1, k] = p
+
+
+@_jit
+def sinusoid(t, omega, phase, amplitude, offset, value, velocity, acceleration):  # pragma: no cover
+    """``offset + A sin(w t + phase)`` and its two exact derivatives, per entry."""
+    for k in range(omega.shape[0]):
+        arg = omega[k] * t + phase[k]
+        s = math.sin(arg)
+        c = math.cos(arg)
+        value[k] = amplitude[k] * s + offset[k]
+        velocity[k] = amplitude[k] * omega[k] * c
+        acceleration[k] = -amplitude[k] * omega[k] * omega[k] * s
+
+
+@_jit
+def finish_update(M_raw, nle, S, mapped, M, h):  # pragma: no cover - compiled
+    """Mirror crba's upper triangle into ``M`` and map to control coordinates:
+    ``M = S^T M_raw S``, ``h = S^T nle`` when ``mapped``."""
+    n = M_raw.shape[0]
+    for r in range(n):
+        for c in range(r, n):
+            M[r, c] = M_raw[r, c]
+            M[c, r] = M_raw[r, c]
+    if mapped:
+        M[:, :] = S.T @ M @ S
+        h[:] = S.T @ nle
+    else:
+        h[:] = nle

@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _kernel
 from ._checks import as_vector
 from .exceptions import NonFiniteError, ParameterError, ShapeError
 
@@ -482,6 +483,18 @@ class Sinusoid(Command):
         acceleration_out: np.ndarray,
     ) -> None:
         """Write the sinusoid and its exact derivatives; unchecked (see Command)."""
+        if _kernel.HAVE_NUMBA:
+            _kernel.sinusoid(
+                float(t),
+                self._omega,
+                self._phase,
+                self._amplitude,
+                self._offset,
+                value_out,
+                velocity_out,
+                acceleration_out,
+            )
+            return
         arg = self._arg
         np.multiply(self._omega, t, out=arg)
         arg += self._phase

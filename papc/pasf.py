@@ -35,6 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _kernel
 from ._checks import as_vector, positive
 from .exceptions import NonFiniteError, ParameterError, ShapeError
 
@@ -422,6 +423,32 @@ class PASF:
             out_p: Receives the periodic part ``x_p``, shape ``(size,)``.
             out_a: Receives the aperiodic part ``x - x_p``, shape ``(size,)``.
         """
+        if _kernel.HAVE_NUMBA:
+            i = self._slot
+            passthrough = self._ticks < self._pass_ticks
+            if not passthrough and not self._filled:
+                self._buf[:, 0, :] = x
+                self._buf[:, 1, :] = x
+                self._filled = True
+            j = i + 1
+            if j == self._rows:
+                j = 0
+            _kernel.pasf_step(
+                self._buf,
+                i,
+                j,
+                self._frac,
+                passthrough,
+                x,
+                self._p1,
+                self._p2,
+                out_p,
+                out_a,
+            )
+            i += 1
+            self._slot = 0 if i == self._rows else i
+            self._ticks += 1
+            return
         buf = self._buf
         i = self._slot
         row = buf[i]

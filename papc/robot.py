@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import _kernel
 from ._checks import as_vector
 from .exceptions import (
     FrameNotFound,
@@ -355,6 +356,7 @@ class Robot:
         self.actuator_map = actuator_map
         self._S = actuator_map.S if actuator_map is not None else None
         self._S_inv = np.linalg.inv(self._S) if self._S is not None else None
+        self._S_or_eye = np.eye(model.nv) if self._S is None else np.ascontiguousarray(self._S)
         self._model_gravity = model.gravity.linear.copy()
         self.gravity = gravity
         self.nq = model.nq
@@ -564,15 +566,21 @@ class Robot:
         if self._need_com:
             pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
             pin.centerOfMass(model, data, qm, vm, False)
-        M = self.M
-        M[:] = data.M
-        flat = M.reshape(-1)
-        flat[self._il] = flat[self._iu]  # crba fills the upper triangle only
-        if self._S is None:
-            self.h[:] = data.nle
+        # crba fills the upper triangle only: mirror it (and map to actuators)
+        if _kernel.HAVE_NUMBA:
+            _kernel.finish_update(
+                data.M, data.nle, self._S_or_eye, self._S is not None, self.M, self.h
+            )
         else:
-            np.dot(self._S.T, M @ self._S, out=M)
-            np.dot(self._S.T, data.nle, out=self.h)
+            M = self.M
+            M[:] = data.M
+            flat = M.reshape(-1)
+            flat[self._il] = flat[self._iu]
+            if self._S is None:
+                self.h[:] = data.nle
+            else:
+                np.dot(self._S.T, M @ self._S, out=M)
+                np.dot(self._S.T, data.nle, out=self.h)
         self.updates += 1
 
     # ----------------------------------------------------- cached readers

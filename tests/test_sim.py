@@ -549,12 +549,12 @@ def test_simulator_rejects_bad_arguments(dual, panda):
 # --------------------------------------------------------------------------- #
 def test_position_limit_counted_and_warned_once(dual):
     q0 = Q_BALL.copy()
-    q0[2] = 0.2405  # z1; upper_z's limit is 0.25 m
+    q0[2] = 0.3905  # z1; upper_z's limit is 0.4 m
     v0 = np.zeros(6)
-    v0[2] = 1.0  # free carriage, no gravity: z1 = 0.2405 + k dt after step k
+    v0[2] = 1.0  # free carriage, no gravity: z1 = 0.3905 + k dt after step k
     sim = Simulator(dual, None, dt=1e-3)
     with pytest.warns(
-        LimitWarning, match=r"upper_z q = 0.2505 outside \[-0.25, 0.25\]"
+        LimitWarning, match=r"upper_z q = 0.4005 outside \[-0.4, 0.4\]"
     ) as rec:
         log = sim.run(q0, v0, 0.0, 0.02, progress=False)
     assert len([w for w in rec if issubclass(w.category, LimitWarning)]) == 1
