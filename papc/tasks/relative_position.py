@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..exceptions import ParameterError
+from .._kernel import _jit
 from ._so3 import skew
 from .base import Task, parse_axes
 
@@ -16,32 +17,44 @@ if TYPE_CHECKING:
 __all__ = ["RelativePosition"]
 
 
-def relative_position_terms(robot: Robot, fa: int, fb: int, expressed: str):
-    """Value, Jacobian and its derivative of ``p_a - p_b`` (3 rows each)."""
-    data, v = robot.data, robot.v
-    d = data.oMf[fa].translation - data.oMf[fb].translation
-    Ja = robot.frame_jacobian(fa)
-    Jb = robot.frame_jacobian(fb)
-    dJa = robot.frame_jacobian_dot(fa)
-    dJb = robot.frame_jacobian_dot(fb)
+@_jit
+def _relative_terms(d, Ja, Jb, dJa, dJb, Rb, v, in_reference):  # pragma: no cover
+    """``p_a - p_b`` (world or in frame b), its Jacobian and their derivative."""
     Jd = Ja[:3] - Jb[:3]
     dJd = dJa[:3] - dJb[:3]
-    if expressed == "world":
-        return d, Jd, dJd
+    if not in_reference:
+        return d.copy(), Jd, dJd
     # y = Rb^T d;  dy/dt = Rb^T (dd/dt + [d]x wb)  (wb: world angular velocity of b)
-    Rb = data.oMf[fb].rotation
-    Jwb = Jb[3:]
-    dJwb = dJb[3:]
+    Jwb = Jb[3:].copy()
+    dJwb = dJb[3:].copy()
     wb = Jwb @ v
     dd = Jd @ v
     Sd = skew(d)
     inner = Jd + Sd @ Jwb  # [d]x Jw
     inner_dot = dJd + skew(dd) @ Jwb + Sd @ dJwb  # d/dt of inner
-    y = Rb.T @ d
-    J = Rb.T @ inner
+    Rt = Rb.T.copy()
+    y = Rt @ d
+    J = Rt @ inner
     # d(Rb^T)/dt X = -Rb^T (wb x X)
-    J_dot = Rb.T @ (inner_dot - skew(wb) @ inner)
+    J_dot = Rt @ (inner_dot - skew(wb) @ inner)
     return y, J, J_dot
+
+
+def relative_position_terms(robot: Robot, fa: int, fb: int, expressed: str):
+    """Value, Jacobian and its derivative of ``p_a - p_b`` (3 rows each)."""
+    data = robot.data
+    pa = data.oMf[fa]
+    pb = data.oMf[fb]
+    return _relative_terms(
+        pa.translation - pb.translation,
+        robot.frame_jacobian(fa),
+        robot.frame_jacobian(fb),
+        robot.frame_jacobian_dot(fa),
+        robot.frame_jacobian_dot(fb),
+        pb.rotation,
+        robot.v,
+        expressed == "reference",
+    )
 
 
 class RelativePosition(Task):
