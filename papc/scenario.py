@@ -292,7 +292,12 @@ class Scenario:
 # bundled scenarios
 # --------------------------------------------------------------------------- #
 def _bundled_dir() -> Path:
-    return Path(str(importlib.resources.files("papc.scenarios")))
+    """The bundled scenarios: ``papc.scenarios`` when installed, else the source
+    tree's ``examples/scenarios/`` (a checkout used without installing)."""
+    try:
+        return Path(str(importlib.resources.files("papc.scenarios")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1] / "examples" / "scenarios"
 
 
 def bundled_scenarios() -> tuple[str, ...]:
