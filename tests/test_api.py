@@ -39,7 +39,9 @@ def test_all_names_resolve_and_have_docstrings(module_name):
                 for meth_name, meth in vars(obj).items():
                     if meth_name.startswith("_") or not callable(meth):
                         continue
-                    assert inspect.getdoc(meth), f"{module_name}.{name}.{meth_name} has no docstring"
+                    assert inspect.getdoc(meth), (
+                        f"{module_name}.{name}.{meth_name} has no docstring"
+                    )
 
 
 def test_py_typed_marker_ships():
@@ -50,3 +52,24 @@ def test_py_typed_marker_ships():
 
 def test_version():
     assert papc.__version__
+
+
+def test_installed_package_finds_its_data(tmp_path):
+    """Run from outside the checkout, so that the *installed* papc is imported: the
+    bundled URDF, its actuator map and the scenarios ship with the package."""
+    import subprocess
+    import sys
+
+    code = (
+        "import papc, papc.scenario\n"
+        "r = papc.load_robot('dual_xyz')\n"
+        "assert r.actuator_map is not None, 'actuators.toml missing'\n"
+        "assert 'dual_xyz_grasp' in papc.scenario.bundled_scenarios()\n"
+        "print(papc.__file__)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True
+    )
+    if proc.returncode != 0 and "No module named 'papc'" in proc.stderr:
+        pytest.skip("papc is not installed in this interpreter (source checkout only)")
+    assert proc.returncode == 0, proc.stderr
