@@ -132,23 +132,28 @@ def project_and_integrate(
         hi = hi_ev + lam2
         if not (s_lo > tau and lo > 0.0 and hi <= cond2_max * lo):
             return False
-        if lam2 > 0.0:
-            for r in range(m):
-                A[r, r] += lam2
         rhs = np.empty((m, 2 * n))
         rhs[:, :n] = Jb
         rhs[:, n:] = dJb
         sol = np.empty((m, 2 * n))
         if not _cholesky_solve(A, rhs, sol):
             return False
-        P = sol[:, :n].T.copy()
+        P0 = sol[:, :n].T.copy()  # exact pseudo-inverse: it builds N_{i+1}
         Z = sol[:, n:].T.copy()
-        dP = Z - P @ (Jb @ Z + dJb @ P)
+        dP0 = Z - P0 @ (Jb @ Z + dJb @ P0)
+        if lam2 > 0.0:  # damped least squares for the level's own command
+            for r in range(m):
+                A[r, r] += lam2
+            if not _cholesky_solve(A, rhs, sol):
+                return False
+            P = sol[:, :n].T.copy()
+        else:
+            P = P0
         Gamma[a:b] = Jb
         Gp[:, a:b] = P
         Gdv[a:b] = dJb @ v
-        Nc = Nc - P @ Jb
-        dN = dN - (dP @ Jb + P @ dJb)
+        Nc = Nc - P0 @ Jb
+        dN = dN - (dP0 @ Jb + P0 @ dJb)
     N[:, :] = Nc
     zbar_dot[:] = Gamma @ v
     # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+

@@ -96,11 +96,14 @@ Numerics, per level :math:`i`:
   :math:`\Gamma\Gamma^+` is a projector rather than :math:`I`.
 * With ``damping`` :math:`\lambda > 0` every level uses damped least squares,
   :math:`\bar J_i^+ = \bar J_i^T (\bar J_i \bar J_i^T + \lambda^2 I)^{-1}`
-  (flagged ``damped``); lost directions are still zeroed first, so round-off is not
-  amplified by a tiny :math:`\lambda`. Damping trades exactness for bounded
-  velocities: (6a), (6b) then hold only approximately, :math:`N_{i+1}` is no
-  longer an exact projector, and a lower task inside the row space of a higher one
-  keeps a small share (of order :math:`\lambda^2`) instead of being removed.
+  (flagged ``damped``) for its own command; lost directions are still zeroed
+  first, so round-off is not amplified by a tiny :math:`\lambda`. The null-space
+  projectors :math:`N_{i+1}` are always built from the exact (truncated)
+  pseudo-inverse, so they stay orthogonal projectors and strict priority holds
+  with damping too: damping bounds how hard a level pushes toward its own
+  command near a singularity, it never lets a lower level act on a higher one.
+  (6a) then holds only approximately (``Jbar_i Jbar_i^+`` is the damped
+  ``A (A + lambda^2 I)^-1``), (6b) for ``i < j`` exactly.
 
 The outputs are finite for every finite input whose entries stay below about
 :math:`10^{150}` in magnitude (so that :math:`\bar J_i \bar J_i^T` cannot
@@ -489,22 +492,38 @@ def _recursion(
         hi = ev_hi + lam2
         solver = "svd"
         P = None
+        P0 = dP0 = None  # exact (undamped) pseudo-inverse: it builds N_{i+1}
         if s_min > tau and lo > 0.0 and hi <= cond2_max * lo:
-            # Fast path (5): Cholesky of B, one solve B [X Y] = [Jbar dJbar].
-            if damped:
-                A.flat[:: m + 1] += lam2
+            # Fast path (5): Cholesky of A (and of B = A + lam^2 I when damped),
+            # one solve for [Jbar dJbar].
+            rhs = np.hstack((Jb, dJb)) if with_dots else Jb
             c, info = lapack.dpotrf(A, lower=1)
             if info == 0:
-                rhs = np.concatenate((Jb, dJb), axis=1) if with_dots else Jb
                 X, info = lapack.dpotrs(c, rhs, lower=1)
-                if info == 0:
-                    solver = "cholesky"
-                    rank = m
-                    P = X[:, :n].T
-                    if with_dots:
-                        # dP = (I - P Jb) dJb^T B^-1 - P dJb P
-                        Z = X[:, n:].T
-                        dP = Z - P @ (Jb @ Z + dJb @ P)
+            if info == 0:
+                P0 = X[:, :n].T
+                if with_dots:
+                    # dP = (I - P Jb) dJb^T B^-1 - P dJb P
+                    Z = X[:, n:].T
+                    dP0 = Z - P0 @ (Jb @ Z + dJb @ P0)
+                if damped:
+                    Bm = A.copy()
+                    Bm.flat[:: m + 1] += lam2
+                    c, info = lapack.dpotrf(Bm, lower=1)
+                    if info == 0:
+                        X, info = lapack.dpotrs(c, rhs, lower=1)
+                    if info == 0:
+                        P = X[:, :n].T
+                        if with_dots:
+                            Z = X[:, n:].T
+                            dP = Z - P @ (Jb @ Z + dJb @ P)
+                else:
+                    P, dP = P0, dP0
+            if P is not None:
+                solver = "cholesky"
+                rank = m
+            else:
+                P0 = dP0 = None
         if P is None:
             # Rank-revealing SVD; singular values <= tau count as exactly zero.
             U, s, Vt, info = lapack.dgesvd(Jb, full_matrices=0)
@@ -515,6 +534,17 @@ def _recursion(
             keep = s > tau
             rank = int(np.count_nonzero(keep))
             s_kept = np.where(keep, s, 0.0)
+            inv = np.zeros(m)
+            np.divide(1.0, s, out=inv, where=keep)
+            inv2 = inv * inv
+            P0 = (Vt.T * inv) @ U.T
+            if with_dots:
+                # constant-rank derivative of the pseudo-inverse
+                Z = dJb.T @ ((U * inv2) @ U.T)  # dJb^T P^T P
+                dP0 = Z - P0 @ (Jb @ Z + dJb @ P0)
+                if rank < m:
+                    PPt = (Vt.T * inv2) @ Vt
+                    dP0 += PPt @ (dJb.T @ (np.eye(m) - Jb @ P0))
             if damped:
                 w = 1.0 / (s_kept * s_kept + lam2)  # eigenvalues of B^-1
                 P = (Vt.T * (s_kept * w)) @ U.T
@@ -523,26 +553,20 @@ def _recursion(
                     Z = dJb.T @ ((U * w) @ U.T)
                     dP = Z - P @ (Jb @ Z + dJb @ P)
             else:
-                inv = np.zeros(m)
-                np.divide(1.0, s, out=inv, where=keep)
-                inv2 = inv * inv
-                P = (Vt.T * inv) @ U.T
+                P = P0
                 if with_dots:
-                    # constant-rank derivative of the pseudo-inverse
-                    Z = dJb.T @ ((U * inv2) @ U.T)  # dJb^T P^T P
-                    dP = Z - P @ (Jb @ Z + dJb @ P)
-                    if rank < m:
-                        PPt = (Vt.T * inv2) @ Vt
-                        dP += PPt @ (dJb.T @ (np.eye(m) - Jb @ P))
+                    dP = dP0
         Gamma_pinv[:, rows] = P
         if with_dots:
             Gamma_pinv_dot[:, rows] = dP
 
-        # (4b) and its derivative: N' = N - P Jb, dN' = dN - dP Jb - P dJb.
-        N = N - P @ Jb
+        # (4b) and its derivative: N' = N - P Jb, dN' = dN - dP Jb - P dJb, with
+        # the exact pseudo-inverse even when damped: N stays a true projector, so
+        # damping never lets a lower level act on a higher one.
+        N = N - P0 @ Jb
         Ns.append(N)
         if with_dots:
-            dN = dN - (dP @ Jb + P @ dJb)
+            dN = dN - (dP0 @ Jb + P0 @ dJb)
             dNs.append(dN)
 
         diags.append(

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -18,7 +16,6 @@ from papc.exceptions import (
     ShapeError,
     TaskStackError,
 )
-
 
 _R_REF = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])  # hand down
 
@@ -135,7 +132,12 @@ def test_prioritized_acceleration_equals_reference(request, robot_name):
         proj = priority.project(Js, Jds, warn=False)
         for i, lr in enumerate(res.levels):
             achieved = proj.Jbar[i] @ res.qdd + proj.Jbar_dot[i] @ v
-            assert np.allclose(achieved, lr.zdd_ref, rtol=0, atol=1e-8 * max(1, np.abs(lr.zdd_ref).max()))
+            assert np.allclose(
+                achieved,
+                lr.zdd_ref,
+                rtol=0,
+                atol=1e-8 * max(1, np.abs(lr.zdd_ref).max()),
+            )
 
 
 def test_torque_equals_rnea_with_gravity(panda):
@@ -167,20 +169,31 @@ def test_paper_torque_form_when_square(dual_xyz):
         Js = [np.vstack([x.jacobian for x in lv]) for lv in vals]
         Jds = [np.vstack([x.jacobian_dot for x in lv]) for lv in vals]
         proj = priority.project(Js, Jds, warn=False)
-        qdd_paper = proj.Gamma_pinv @ res.zdd_ref + proj.Gamma_pinv_dot @ (proj.Gamma @ v)
+        qdd_paper = proj.Gamma_pinv @ res.zdd_ref + proj.Gamma_pinv_dot @ (
+            proj.Gamma @ v
+        )
         tau_paper = dual_xyz.M @ qdd_paper + dual_xyz.h
         assert np.abs(tau_paper - res.tau).max() <= 1e-9 * max(1, np.abs(res.tau).max())
 
 
 def test_equal_gains_separated_is_conventional(dual_xyz):
-    q, v = random_state(dual_xyz, 3)
+    q, _v = random_state(dual_xyz, 3)
     kp, kv = [6400, 6400, 900], [480, 480, 100]
     l1 = lambda: Level(  # noqa: E731
-        papc.RelativePosition("upper_tip", "lower_tip"), gains=Gains(100, 20), command=[0, 0, 0]
+        papc.RelativePosition("upper_tip", "lower_tip"),
+        gains=Gains(100, 20),
+        command=[0, 0, 0],
     )
     conv = Controller(
         dual_xyz,
-        [l1(), Level(papc.FramePosition("upper_tip"), gains=Gains(kp, kv), command=[0, 0.3, 0])],
+        [
+            l1(),
+            Level(
+                papc.FramePosition("upper_tip"),
+                gains=Gains(kp, kv),
+                command=[0, 0.3, 0],
+            ),
+        ],
         1e-3,
     )
     sep = Controller(
@@ -221,9 +234,23 @@ def test_backends_agree(panda, dual_xyz):
 
 def test_null_space_term(panda):
     q, v = random_state(panda, 1)
-    levels = [Level(papc.FramePosition("panda_hand"), gains=Gains(100, 20), command=[0.4, 0, 0.5])]
-    damp = Controller(panda, levels, 1e-3, null_space=JointDamping(kv=2.0)).step(q, v, 0)
-    levels = [Level(papc.FramePosition("panda_hand"), gains=Gains(100, 20), command=[0.4, 0, 0.5])]
+    levels = [
+        Level(
+            papc.FramePosition("panda_hand"),
+            gains=Gains(100, 20),
+            command=[0.4, 0, 0.5],
+        )
+    ]
+    damp = Controller(panda, levels, 1e-3, null_space=JointDamping(kv=2.0)).step(
+        q, v, 0
+    )
+    levels = [
+        Level(
+            papc.FramePosition("panda_hand"),
+            gains=Gains(100, 20),
+            command=[0.4, 0, 0.5],
+        )
+    ]
     post = Controller(
         panda, levels, 1e-3, null_space=Posture(kp=10.0, kv=2.0, q_ref=panda.neutral())
     ).step(q, v, 0)
@@ -293,7 +320,12 @@ def test_errors(panda, dual_xyz):
     with pytest.raises(NonFiniteError, match="q: expected finite values"):
         ctrl.step(np.full(7, np.inf), np.zeros(7), 0.0)
     with pytest.raises(ParameterError, match="backend"):
-        Controller(panda, [Level(papc.FramePosition("panda_hand"), gains=Gains(1, 1))], 1e-3, backend="x")
+        Controller(
+            panda,
+            [Level(papc.FramePosition("panda_hand"), gains=Gains(1, 1))],
+            1e-3,
+            backend="x",
+        )
 
 
 def test_floating_base_rejected():
@@ -304,4 +336,16 @@ def test_floating_base_rejected():
 
 def test_unknown_frame_lists_matches(panda):
     with pytest.raises(papc.FrameNotFound, match="did you mean 'panda_hand'"):
-        Controller(panda, [Level(papc.FramePosition("pand_hand"), gains=Gains(1, 1))], 1e-3)
+        Controller(
+            panda, [Level(papc.FramePosition("pand_hand"), gains=Gains(1, 1))], 1e-3
+        )
+
+
+def test_backends_agree_with_damping(panda):
+    a = Controller(panda, panda_levels(), 1e-3, backend="numpy", damping=0.05)
+    b = Controller(panda, panda_levels(), 1e-3, backend="numba", damping=0.05)
+    for i in range(20):
+        q, v = random_state(panda, 200 + i)
+        ta = a.step(q, v, 0.01 * i).tau
+        tb = b.step(q, v, 0.01 * i).tau
+        assert np.abs(ta - tb).max() <= 1e-9 * max(1.0, np.abs(ta).max())

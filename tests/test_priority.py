@@ -460,11 +460,15 @@ def test_damping():
     assert q.damped and q.diagnostics[0].damped and q.diagnostics[0].rank_deficient
     assert q.ranks == (2, 2)
     assert np.abs(q.Gamma_pinv).max() < 1.0 / lam
-    # with damping, a task inside the row space of level 1 is not removed
-    # exactly (N_2 is no projector), so it keeps a small damped share
+    # with damping too, N_2 is an exact projector: a task inside the row space of
+    # level 1 is removed exactly (strict priority is kept)
     J2 = J1[:2].copy()
-    d2 = project([J1, J2], damping=lam).diagnostics[1]
-    assert not d2.rank_deficient and d2.sigma_max < 0.5 * lam
+    with pytest.warns(RankLossWarning, match="level 2"):
+        p2 = project([J1, J2], [0.0 * J1, 0.0 * J2 + 1.0], damping=lam)
+    assert p2.diagnostics[1].rank_deficient and p2.diagnostics[1].rank == 0
+    assert np.abs(p2.Jbar_pinv[1]).max() == 0.0
+    assert np.abs(J1 @ p2.N[1]).max() < 1e-12
+    np.testing.assert_allclose(p2.N[1] @ p2.N[1], p2.N[1], atol=1e-12)
     # tiny damping on an exactly singular stack does not amplify round-off
     r = project([J1, J2], damping=1e-9, warn=False)
     assert r.diagnostics[1].rank == 0
