@@ -53,6 +53,7 @@ from .exceptions import (
     TaskStackError,
 )
 from .pasf import PASF
+from .tasks import _compiled
 from .tasks.base import Task
 
 if TYPE_CHECKING:
@@ -503,6 +504,18 @@ class Controller:
             raise ParameterError("backend: 'numba' requested but numba is not installed")
         self.backend = "numba" if backend != "numpy" and _kernel.HAVE_NUMBA else "numpy"
         self._use_kernel = self.backend == "numba"
+        self._plan = None
+        self._python_tasks: list = []
+        if self._use_kernel:
+            plan, refs, frame_ids, masks, self._python_tasks = _compiled.build_plan(
+                robot, self._task_slices
+            )
+            nf = max(len(frame_ids), 1)
+            self._frame_ids = frame_ids
+            self._H = np.zeros((nf, 4, 4))
+            self._plan = (plan, refs, masks, np.zeros((nf, 6, n)), np.zeros((nf, 6, n)))
+            self._Jdata = robot.data.J  # views of Pinocchio's buffers, filled in place
+            self._dJdata = robot.data.dJ
         self._proj = None
         self._rank_lost = [False] * k
         self._rank_def = np.zeros(k, dtype=bool)
@@ -584,8 +597,23 @@ class Controller:
         robot = self.robot
         robot.update_unchecked(q, v)
         X, J, Jd = self._x, self._J, self._Jd
-        for task, sl in self._task_slices:
-            task.fill(X[sl], J[sl], Jd[sl])
+        if self._plan is not None:
+            data = robot.data
+            H = self._H
+            for k, fid in enumerate(self._frame_ids):
+                H[k] = data.oMf[fid].homogeneous
+            plan, refs, masks, J6, dJ6 = self._plan
+            _compiled.frame_jacobians(
+                self._Jdata, self._dJdata, H, masks, robot._S_or_eye,
+                robot.actuator_map is not None, robot._vm if robot.actuator_map
+                is not None else v, J6, dJ6,
+            )
+            _compiled.fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd)
+            for task, sl in self._python_tasks:
+                task.fill(X[sl], J[sl], Jd[sl])
+        else:
+            for task, sl in self._task_slices:
+                task.fill(X[sl], J[sl], Jd[sl])
         ok = False
         if self._use_kernel:
             ok = _kernel.project_and_integrate(

@@ -349,3 +349,28 @@ def test_backends_agree_with_damping(panda):
         ta = a.step(q, v, 0.01 * i).tau
         tb = b.step(q, v, 0.01 * i).tau
         assert np.abs(ta - tb).max() <= 1e-9 * max(1.0, np.abs(ta).max())
+
+
+def test_backends_agree_on_every_task_type(baxter):
+    """The compiled task pass (numba) against the task modules (numpy)."""
+
+    def levels():
+        return [
+            Level(papc.RelativePose("left_gripper", "right_gripper"), gains=Gains(100, 20)),
+            Level(
+                [papc.FramePose("left_gripper", position_axes="xz"), papc.CenterOfMass(axes="y")],
+                gains=Gains(50, 10),
+            ),
+            Level(papc.FramePosition("right_lower_elbow", axes="z"), gains=Gains(9, 3)),
+            Level(papc.JointPosture(["head_pan"]), gains=Gains(4, 2)),
+        ]
+
+    q0, _ = random_state(baxter, 300)
+    baxter.update(q0, np.zeros(baxter.nv))  # same references for both
+    a = Controller(baxter, levels(), 1e-3, backend="numpy")
+    b = Controller(baxter, levels(), 1e-3, backend="numba")
+    for i in range(10):
+        q, v = random_state(baxter, 300 + i)
+        ra, rb = a.step(q, v, 0.01 * i), b.step(q, v, 0.01 * i)
+        assert np.abs(ra.x - rb.x).max() <= 1e-10
+        assert np.abs(ra.tau - rb.tau).max() <= 1e-8 * max(1.0, np.abs(ra.tau).max())

@@ -72,3 +72,41 @@ def orientation_terms(R, Jw, dJw, v, r, w):  # pragma: no cover - compiled
     inner = Rt @ (dJw - skew(w) @ Jw)
     Jd = jlog3_dot(r, r_dot) @ RtJw + Jl @ inner
     return J, Jd
+
+
+@_jit
+def log3(R):  # pragma: no cover - compiled
+    """Rotation vector of a rotation matrix (same convention as ``pinocchio.log3``)."""
+    w0 = R[2, 1] - R[1, 2]
+    w1 = R[0, 2] - R[2, 0]
+    w2 = R[1, 0] - R[0, 1]
+    s = 0.5 * np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)  # sin(theta)
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)  # cos(theta)
+    theta = np.arctan2(s, c)
+    out = np.empty(3)
+    if theta < 1e-4:
+        k = 0.5 * (1.0 + theta * theta / 6.0)  # theta / (2 sin theta)
+        out[0] = k * w0
+        out[1] = k * w1
+        out[2] = k * w2
+    elif np.pi - theta > 1e-4:
+        k = theta / (2.0 * s)
+        out[0] = k * w0
+        out[1] = k * w1
+        out[2] = k * w2
+    else:
+        # near pi: the axis from the symmetric part, R + R^T = 2 cos I + 2 (1 - cos) n n^T
+        d = np.array([R[0, 0], R[1, 1], R[2, 2]])
+        i = int(np.argmax(d))
+        a = np.empty(3)
+        a[i] = np.sqrt(max((d[i] - c) / (1.0 - c), 0.0))
+        for j in range(3):
+            if j != i:
+                a[j] = 0.5 * (R[i, j] + R[j, i]) / ((1.0 - c) * a[i])
+        # the sign from the antisymmetric part
+        sgn = a[0] * w0 + a[1] * w1 + a[2] * w2
+        if sgn < 0.0:
+            a = -a
+        nrm = np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        out[:] = theta * a / nrm
+    return out
