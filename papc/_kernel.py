@@ -280,3 +280,62 @@ def finish_update(M_raw, nle, S, mapped, M, h):  # pragma: no cover - compiled
         h[:] = S.T @ nle
     else:
         h[:] = nle
+
+
+@_jit
+def pack_xi(zbar, zbar_dot, rows, dst_val, dst_dot, xi_all):  # pragma: no cover
+    """Gather ``[zbar_i; zbar_dot_i]`` of the separated levels into the PASF input."""
+    for k in range(rows.shape[0]):
+        xi_all[dst_val[k]] = zbar[rows[k]]
+        xi_all[dst_dot[k]] = zbar_dot[rows[k]]
+
+
+@_jit
+def split_pd_torque(
+    active, idx, level_split, p_all, a_all, gains, pc, ac, zbar, zbar_dot, parts,
+    Gp, Gdv, N, ns, use_null, q, v, M, h, zdd, qdd, tau,
+):  # pragma: no cover - compiled
+    """The PASF split (35b) of the separated rows, the PD law (29) and the torque.
+
+    ``idx`` rows: PASF value index, PASF velocity index (-1: conventional row),
+    level. ``gains`` rows: kpp, kpv, kap, kav, feed-forward. ``parts`` rows: zp,
+    zp_dot, za, za_dot (outputs). ``ns`` rows: null-space kp, kv, q_ref.
+    """
+    m = zbar.shape[0]
+    for r in range(m):
+        iv = idx[0, r]
+        if iv >= 0 and level_split[idx[2, r]] and active:
+            idd = idx[1, r]
+            parts[0, r] = p_all[iv]
+            parts[1, r] = p_all[idd]
+            parts[2, r] = a_all[iv]
+            parts[3, r] = a_all[idd]
+        else:
+            parts[0, r] = zbar[r]
+            parts[1, r] = zbar_dot[r]
+            parts[2, r] = 0.0
+            parts[3, r] = 0.0
+        ff = gains[4, r] * (pc[2, r] + ac[2, r])
+        if active:
+            zdd[r] = (
+                gains[0, r] * (pc[0, r] - parts[0, r])
+                + gains[1, r] * (pc[1, r] - parts[1, r])
+                + gains[2, r] * (ac[0, r] - parts[2, r])
+                + gains[3, r] * (ac[1, r] - parts[3, r])
+                + ff
+            )
+        else:
+            zdd[r] = (
+                gains[0, r] * (pc[0, r] + ac[0, r] - zbar[r])
+                + gains[1, r] * (pc[1, r] + ac[1, r] - zbar_dot[r])
+                + ff
+            )
+    e = zdd - Gdv
+    qdd[:] = Gp @ e
+    if use_null:
+        n = v.shape[0]
+        a_null = np.empty(n)
+        for j in range(n):
+            a_null[j] = ns[0, j] * (ns[2, j] - q[j]) - ns[1, j] * v[j]
+        qdd += N @ a_null
+    tau[:] = M @ qdd + h

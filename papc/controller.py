@@ -505,6 +505,7 @@ class Controller:
         self.backend = "numba" if backend != "numpy" and _kernel.HAVE_NUMBA else "numpy"
         self._use_kernel = self.backend == "numba"
         self._plan = None
+        self._fast = None
         self._python_tasks: list = []
         if self._use_kernel:
             plan, refs, frame_ids, masks, self._python_tasks = _compiled.build_plan(
@@ -516,6 +517,7 @@ class Controller:
             self._plan = (plan, refs, masks, np.zeros((nf, 6, n)), np.zeros((nf, 6, n)))
             self._Jdata = robot.data.J  # views of Pinocchio's buffers, filled in place
             self._dJdata = robot.data.dJ
+        self._build_fast()
         self._proj = None
         self._rank_lost = [False] * k
         self._rank_def = np.zeros(k, dtype=bool)
@@ -594,6 +596,8 @@ class Controller:
         Returns:
             The torques (nv,) [N m]/[N], after saturation.
         """
+        if self._fast is not None:
+            return self._compute_fast(q, v, t)
         robot = self.robot
         robot.update_unchecked(q, v)
         X, J, Jd = self._x, self._J, self._Jd
@@ -717,6 +721,142 @@ class Controller:
         self._saturated = saturated
         self._active = active
         return tau
+
+    def _compute_fast(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """:meth:`compute` on the compiled path: a few kernel calls per tick.
+
+        Same numbers as the NumPy path (tests compare them); taken when the
+        backend is numba and the null-space term is linear in q (no joint whose
+        configuration is not a plain coordinate).
+        """
+        robot = self.robot
+        robot.update_unchecked(q, v)
+        X, J, Jd = self._x, self._J, self._Jd
+        data = robot.data
+        H = self._H
+        for k, fid in enumerate(self._frame_ids):
+            H[k] = data.oMf[fid].homogeneous
+        plan, refs, masks, J6, dJ6 = self._plan
+        fk = self._fast
+        _compiled.frame_jacobians(
+            self._Jdata, self._dJdata, H, masks, robot._S_or_eye, fk.mapped,
+            robot._vm if fk.mapped else v, J6, dJ6,
+        )
+        _compiled.fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd)
+        for task, sl in self._python_tasks:
+            task.fill(X[sl], J[sl], Jd[sl])
+        zbar, zbar_dot = self._zbar, self._zbar_dot
+        ok = _kernel.project_and_integrate(
+            J, Jd, v, X, self._offs, self._lam2, self._rel_tol, self._cond2,
+            self._started, self._x_prev, self._C_prev, zbar, self._Gamma,
+            self._Gp, self._Gdv, self._N, zbar_dot, self._smin, self._smax,
+        )
+        if ok:
+            if self._proj is not None:
+                self._proj = None
+                self._rank_lost = [False] * len(self.levels)
+                self._rank_def[:] = False
+        else:
+            self._numpy_projection(J, Jd, v, X, t)
+        if not self._started:
+            self._started = True
+            if self._ns_qref is None and isinstance(self.null_space, Posture):
+                self._ns_qref = q.copy()
+            if self._ns_qref is not None:
+                fk.ns[2] = self._ns_qref
+        for cmd, buf, sl in self._varying_cmds:
+            cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
+        active = self.separation_start is None or t >= self.separation_start
+        if fk.sep:
+            _kernel.pack_xi(zbar, zbar_dot, fk.rows, fk.dst_val, fk.dst_dot, fk.xi_all)
+            start = self.separation_start
+            split = fk.level_split
+            for i, f, xi, p, ap in fk.sep:
+                if start is None or t >= start - f.period - 0.5 * self.dt:
+                    f.step_into(xi, p, ap)
+                    split[i] = True
+                else:
+                    split[i] = False
+        tau = self._tau_buf
+        _kernel.split_pd_torque(
+            active, fk.idx, fk.level_split, fk.p_all, fk.a_all, fk.gains, self._pc,
+            self._ac, zbar, zbar_dot, fk.parts, self._Gp, self._Gdv, self._N, fk.ns,
+            self.m < self.n, q, v, robot.M, robot.h, self._zdd, self._qdd, tau,
+        )
+        self._tau_raw[:] = tau
+        saturated = False
+        if self.torque_limit is not None:
+            saturated = self._saturate(tau, t)
+        self.ticks += 1
+        self._saturated = saturated
+        self._active = active
+        return tau
+
+    def _saturate(self, tau: np.ndarray, t: float) -> bool:
+        """Clip ``tau`` to the limits in place; count and warn once per episode."""
+        lim = self.torque_limit
+        over = np.abs(tau) > lim
+        if not over.any():
+            return False
+        np.clip(tau, -lim, lim, out=tau)
+        self.saturation_count += 1
+        if not self._saturation_warned:
+            names = [self.robot.joint_names[j] for j in np.flatnonzero(over)]
+            warnings.warn(
+                f"t = {t:.4f} s: torque saturated on joints {names}",
+                SaturationWarning,
+                stacklevel=4,
+            )
+            self._saturation_warned = True
+        return True
+
+    def _build_fast(self) -> None:
+        """Set up the compiled tick (buffers shared with the NumPy path's)."""
+        from types import SimpleNamespace
+
+        robot, m, n = self.robot, self.m, self.n
+        self._fast = None
+        if not self._use_kernel or robot.nq != robot.nv:
+            return
+        fk = SimpleNamespace()
+        fk.mapped = robot.actuator_map is not None
+        fk.gains = np.vstack([self._kpp, self._kpv, self._kap, self._kav, self._ff])
+        fk.ns = np.vstack([self._ns_kp, self._ns_kv, np.zeros(n)])
+        if self._ns_qref is not None:
+            fk.ns[2] = self._ns_qref
+        fk.parts = np.zeros((4, m))
+        # the PASF input of every separated level, [zbar_i; zbar_dot_i], in one array
+        rows, dst_val, dst_dot = [], [], []
+        idx = np.full((3, m), -1, dtype=np.int64)
+        sizes = [2 * (sl.stop - sl.start) for lv, sl in zip(self.levels, self.slices)
+                 if lv.separated]
+        fk.xi_all = np.zeros(sum(sizes))
+        fk.p_all = np.zeros(sum(sizes))
+        fk.a_all = np.zeros(sum(sizes))
+        fk.sep = []
+        o = 0
+        for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
+            idx[2, sl] = i
+            if not lv.separated:
+                continue
+            d = sl.stop - sl.start
+            for k in range(d):
+                rows.append(sl.start + k)
+                dst_val.append(o + k)
+                dst_dot.append(o + d + k)
+                idx[0, sl.start + k] = o + k
+                idx[1, sl.start + k] = o + d + k
+            seg = slice(o, o + 2 * d)
+            fk.sep.append((i, self._pasf[i], fk.xi_all[seg], fk.p_all[seg], fk.a_all[seg]))
+            o += 2 * d
+        fk.rows = np.array(rows, dtype=np.int64)
+        fk.dst_val = np.array(dst_val, dtype=np.int64)
+        fk.dst_dot = np.array(dst_dot, dtype=np.int64)
+        fk.idx = idx
+        fk.level_split = np.zeros(len(self.levels), dtype=np.bool_)
+        self._fast = fk
+        # the split parts are the NumPy path's buffers too
+        self._zp, self._zp_dot, self._za, self._za_dot = fk.parts
 
     def _numpy_projection(self, J, Jd, v, X, t) -> None:
         """The NumPy path of the projection and of eq. (31) (also the fallback of
