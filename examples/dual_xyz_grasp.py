@@ -23,9 +23,13 @@ from papc.experiment import run_experiment
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="papc-out", help="output folder")
-    parser.add_argument("--quick", action="store_true", help="dt = 1 ms, t in [-4, 45] s")
+    parser.add_argument(
+        "--quick", action="store_true", help="dt = 1 ms, t in [-4, 45] s"
+    )
     parser.add_argument("--no-html", action="store_true", help="skip the meshcat HTML")
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument(
+        "--no-figures", action="store_true", help="skip the PNG figures"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
     summary = run_experiment(
@@ -36,14 +40,19 @@ def main(argv: list[str] | None = None) -> int:
         figures=not args.no_figures,
     )
     for method, data in summary["methods"].items():
-        print(f"{method}: {data['tasks_realized']} of {data['tasks_evaluated']} tasks realized")
+        print(
+            f"{method}: {data['tasks_realized']} of {data['tasks_evaluated']} "
+            "tasks realized"
+        )
         for task in data["tasks"]:
             mark = "yes" if task["realized"] else "no "
             measured = task["measured"]
             shown = "n/a" if measured is None else f"{measured:.4g}"
             print(f"  [{mark}] {task['task']}: {shown}  ({task['criterion']})")
         comp = data["compliance_m_per_N"]
-        print(f"  compliance under the push: x {comp['x']:.3g} m/N, y {comp['y']:.3g} m/N")
+        print(
+            f"  compliance under the push: x {comp['x']:.3g} m/N, y {comp['y']:.3g} m/N"
+        )
         print(f"  steady ball force: {data['ball_force_N']['steady']:.4f} N")
     print(json.dumps({"files": summary["files"]}, indent=1))
     return 0

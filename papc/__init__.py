@@ -10,6 +10,24 @@ Main entry points: :func:`load_robot`, the task types (:class:`FramePosition`,
 imported on demand.
 """
 
+from .commands import (
+    Command,
+    CommandSample,
+    Constant,
+    FromCallable,
+    Sinusoid,
+    Sum,
+    as_command,
+)
+from .controller import (
+    Controller,
+    ControlResult,
+    Gains,
+    JointDamping,
+    Level,
+    LevelResult,
+    Posture,
+)
 from .exceptions import (
     FrameNotFound,
     InputError,
@@ -28,19 +46,20 @@ from .exceptions import (
     ShapeError,
     TaskStackError,
 )
-from .commands import Command, CommandSample, Constant, FromCallable, Sinusoid, Sum, as_command
-from .controller import (
-    ControlResult,
-    Controller,
-    Gains,
-    JointDamping,
-    Level,
-    LevelResult,
-    Posture,
-)
 from .pasf import PASF, coefficients, discrete_frequency_response, frequency_response
 from .priority import LevelDiagnostics, Projection, project
 from .robot import ActuatorMap, Robot, bundled_robots, example_robot_names, load_robot
+from .scenario import Scenario, load_scenario
+from .sim import (
+    BallContact,
+    CallableDisturbance,
+    Disturbance,
+    Log,
+    Push,
+    SimulationDiverged,
+    Simulator,
+)
+from .stability import StabilityReport, check_coordinate, check_gains
 from .tasks import (
     CenterOfMass,
     FrameOrientation,
@@ -53,18 +72,6 @@ from .tasks import (
     TaskValue,
 )
 
-from .scenario import Scenario, load_scenario
-from .sim import (
-    BallContact,
-    CallableDisturbance,
-    Disturbance,
-    Log,
-    Push,
-    SimulationDiverged,
-    Simulator,
-)
-from .stability import StabilityReport, check_coordinate, check_gains
-
 __version__ = "0.1.0"
 
 __all__ = [
@@ -72,63 +79,63 @@ __all__ = [
     "ActuatorMap",
     "BallContact",
     "CallableDisturbance",
+    "CenterOfMass",
     "Command",
     "CommandSample",
     "Constant",
     "ControlResult",
     "Controller",
     "Disturbance",
-    "FromCallable",
-    "Gains",
-    "JointDamping",
-    "Level",
-    "LevelDiagnostics",
-    "LevelResult",
-    "Log",
-    "Posture",
-    "Projection",
-    "Push",
-    "Scenario",
-    "SimulationDiverged",
-    "Simulator",
-    "Sinusoid",
-    "StabilityReport",
-    "Sum",
-    "as_command",
-    "check_coordinate",
-    "check_gains",
-    "coefficients",
-    "discrete_frequency_response",
-    "frequency_response",
-    "load_scenario",
-    "project",
-    "CenterOfMass",
     "FrameNotFound",
     "FrameOrientation",
     "FramePose",
     "FramePosition",
+    "FromCallable",
+    "Gains",
     "InputError",
+    "JointDamping",
     "JointNotFound",
     "JointPosture",
+    "Level",
+    "LevelDiagnostics",
+    "LevelResult",
     "LimitWarning",
+    "Log",
     "ModelError",
     "NonFiniteError",
     "NotFoundError",
     "PapcError",
     "PapcWarning",
     "ParameterError",
+    "Posture",
+    "Projection",
+    "Push",
     "RankLossWarning",
     "RelativePose",
     "RelativePosition",
     "Robot",
     "RobotNotFound",
     "SaturationWarning",
+    "Scenario",
     "ScenarioError",
     "ShapeError",
+    "SimulationDiverged",
+    "Simulator",
+    "Sinusoid",
+    "StabilityReport",
+    "Sum",
     "Task",
     "TaskStackError",
     "TaskValue",
+    "as_command",
     "bundled_robots",
+    "check_coordinate",
+    "check_gains",
+    "coefficients",
+    "discrete_frequency_response",
     "example_robot_names",
+    "frequency_response",
     "load_robot",
+    "load_scenario",
+    "project",
 ]

@@ -61,7 +61,7 @@ def as_matrix(
             f"{name}: expected a matrix of numbers, got {type(value).__name__}"
         ) from exc
     ok = arr.ndim == 2 and all(
-        want is None or got == want for want, got in zip(shape, arr.shape)
+        want is None or got == want for want, got in zip(shape, arr.shape, strict=True)
     )
     if not ok:
         want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
@@ -109,7 +109,9 @@ def gain_vector(
         ParameterError: If an entry is negative (or zero with ``strict``).
     """
     if isinstance(value, bool):
-        raise ParameterError(f"{name}: expected a number or {size} numbers, got {value!r}")
+        raise ParameterError(
+            f"{name}: expected a number or {size} numbers, got {value!r}"
+        )
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -205,7 +205,6 @@ def pd_torque(
 ):  # pragma: no cover - compiled
     """PD law (29) (or the conventional law when not ``active``) and the torque."""
     m = zbar.shape[0]
-    n = h.shape[0]
     for r in range(m):
         if active:
             zdd[r] = (
@@ -229,9 +228,13 @@ def pd_torque(
 
 
 @_jit
-def pasf_step(buf, i, j, frac, passthrough, x, p1, p2, out_p, out_a):  # pragma: no cover
-    """One PASF tick on the ring buffer ``buf`` (rows, 2, size); see
-    :meth:`papc.pasf.PASF.step_into` (same arithmetic, same order)."""
+def pasf_step(
+    buf, i, j, frac, passthrough, x, p1, p2, out_p, out_a
+):  # pragma: no cover
+    """One PASF tick on the ring buffer ``buf`` (rows, 2, size).
+
+    See :meth:`papc.pasf.PASF.step_into` (same arithmetic, same order).
+    """
     n = x.shape[0]
     if passthrough:
         for k in range(n):
@@ -255,7 +258,9 @@ def pasf_step(buf, i, j, frac, passthrough, x, p1, p2, out_p, out_a):  # pragma:
 
 
 @_jit
-def sinusoid(t, omega, phase, amplitude, offset, value, velocity, acceleration):  # pragma: no cover
+def sinusoid(
+    t, omega, phase, amplitude, offset, value, velocity, acceleration
+):  # pragma: no cover
     """``offset + A sin(w t + phase)`` and its two exact derivatives, per entry."""
     for k in range(omega.shape[0]):
         arg = omega[k] * t + phase[k]
@@ -268,8 +273,10 @@ def sinusoid(t, omega, phase, amplitude, offset, value, velocity, acceleration):
 
 @_jit
 def finish_update(M_raw, nle, S, mapped, M, h):  # pragma: no cover - compiled
-    """Mirror crba's upper triangle into ``M`` and map to control coordinates:
-    ``M = S^T M_raw S``, ``h = S^T nle`` when ``mapped``."""
+    """Mirror crba's upper triangle into ``M`` and map to control coordinates.
+
+    ``M = S^T M_raw S``, ``h = S^T nle`` when ``mapped``.
+    """
     n = M_raw.shape[0]
     for r in range(n):
         for c in range(r, n):
@@ -292,8 +299,29 @@ def pack_xi(zbar, zbar_dot, rows, dst_val, dst_dot, xi_all):  # pragma: no cover
 
 @_jit
 def split_pd_torque(
-    active, idx, level_split, p_all, a_all, gains, pc, ac, zbar, zbar_dot, parts,
-    Gp, Gdv, N, ns, use_null, q, v, M, h, zdd, qdd, tau,
+    active,
+    idx,
+    level_split,
+    p_all,
+    a_all,
+    gains,
+    pc,
+    ac,
+    zbar,
+    zbar_dot,
+    parts,
+    Gp,
+    Gdv,
+    N,
+    ns,
+    use_null,
+    q,
+    v,
+    M,
+    h,
+    zdd,
+    qdd,
+    tau,
 ):  # pragma: no cover - compiled
     """The PASF split (35b) of the separated rows, the PD law (29) and the torque.
 

@@ -90,7 +90,9 @@ class Gains:
             NonFiniteError: If a gain is NaN or infinite.
             ParameterError: If a gain is negative.
         """
-        return gain_vector(self.kp, dim, f"{name}.kp"), gain_vector(self.kv, dim, f"{name}.kv")
+        return gain_vector(self.kp, dim, f"{name}.kp"), gain_vector(
+            self.kv, dim, f"{name}.kv"
+        )
 
 
 def _as_gains(value: object, name: str) -> Gains:
@@ -151,22 +153,36 @@ class Level:
         feedforward: bool = True,
         name: str | None = None,
     ) -> None:
-        self.tasks: tuple[Task, ...] = (tasks,) if isinstance(tasks, Task) else tuple(tasks)
+        self.tasks: tuple[Task, ...] = (
+            (tasks,) if isinstance(tasks, Task) else tuple(tasks)
+        )
         if not self.tasks:
-            raise TaskStackError("tasks: expected at least one task in a level, got none")
+            raise TaskStackError(
+                "tasks: expected at least one task in a level, got none"
+            )
         for t in self.tasks:
             if not isinstance(t, Task):
-                raise TaskStackError(f"tasks: expected Task objects, got {type(t).__name__}")
+                raise TaskStackError(
+                    f"tasks: expected Task objects, got {type(t).__name__}"
+                )
         if len({id(t) for t in self.tasks}) != len(self.tasks):
             raise TaskStackError("tasks: the same task object appears twice in a level")
         self.name = name or " + ".join(t.name for t in self.tasks)
-        separated_args = (periodic, aperiodic, period, rho, periodic_command, aperiodic_command)
+        separated_args = (
+            periodic,
+            aperiodic,
+            period,
+            rho,
+            periodic_command,
+            aperiodic_command,
+        )
         self.separated = any(a is not None for a in separated_args)
         if self.separated:
             if gains is not None or command is not None:
                 raise ParameterError(
-                    f"level {self.name!r}: expected either gains/command (conventional) "
-                    "or periodic/aperiodic gains with a PASF (separated), got both"
+                    f"level {self.name!r}: expected either gains/command "
+                    "(conventional) or periodic/aperiodic gains with a PASF "
+                    "(separated), got both"
                 )
             if periodic is None or aperiodic is None:
                 raise ParameterError(
@@ -175,7 +191,8 @@ class Level:
                 )
             if period is None or rho is None:
                 raise ParameterError(
-                    f"level {self.name!r}: a separated level needs a PASF period and rho"
+                    f"level {self.name!r}: a separated level needs a PASF period "
+                    "and rho"
                 )
             self.period = positive(period, f"level {self.name!r}: period")
             self.rho = positive(rho, f"level {self.name!r}: rho")
@@ -185,9 +202,12 @@ class Level:
             if gains is None:
                 raise ParameterError(
                     f"level {self.name!r}: expected gains=Gains(kp, kv) for a "
-                    "conventional level, or periodic/aperiodic gains for a separated one"
+                    "conventional level, or periodic/aperiodic gains for a "
+                    "separated one"
                 )
-            self.periodic = self.aperiodic = _as_gains(gains, f"level {self.name!r}: gains")
+            self.periodic = self.aperiodic = _as_gains(
+                gains, f"level {self.name!r}: gains"
+            )
             self.period = self.rho = None
         self.gains = None if self.separated else self.periodic
         self._command_specs = (command, periodic_command, aperiodic_command)
@@ -227,8 +247,9 @@ class JointDamping:
 
 @dataclass(frozen=True)
 class Posture:
-    """Null-space posture term: ``a_null = kp (q_ref - q) - kv v``, projected by
-    ``N_{k+1}`` so that it never disturbs a level.
+    """Null-space posture term ``a_null = kp (q_ref - q) - kv v``.
+
+    The term is projected by ``N_{k+1}`` so that it never disturbs a level.
 
     Attributes:
         kp: Stiffness [1/s^2], scalar or per joint.
@@ -363,7 +384,9 @@ class Controller:
             raise TaskStackError("levels: expected at least one level, got none")
         for lv in self.levels:
             if not isinstance(lv, Level):
-                raise TaskStackError(f"levels: expected Level objects, got {type(lv).__name__}")
+                raise TaskStackError(
+                    f"levels: expected Level objects, got {type(lv).__name__}"
+                )
         all_tasks = [t for lv in self.levels for t in lv.tasks]
         if len({id(t) for t in all_tasks}) != len(all_tasks):
             raise TaskStackError("levels: the same task object appears in two levels")
@@ -374,18 +397,25 @@ class Controller:
         n = robot.nv
         if sum(dims) > n:
             raise TaskStackError(
-                f"task dimensions add up to {sum(dims)} ({' + '.join(map(str, dims))}), "
+                f"task dimensions add up to {sum(dims)} "
+                f"({' + '.join(map(str, dims))}), "
                 f"expected at most n = {n} for {robot.name}"
             )
         self.n = n
         self.m = m = sum(dims)
         self.dims = tuple(dims)
         offs = np.concatenate([[0], np.cumsum(dims)]).astype(int)
-        self.slices = tuple(slice(int(offs[i]), int(offs[i + 1])) for i in range(len(dims)))
+        self.slices = tuple(
+            slice(int(offs[i]), int(offs[i + 1])) for i in range(len(dims))
+        )
         self.damping = positive(damping, "damping", allow_zero=True)
-        self.separation_start = None if separation_start is None else float(separation_start)
+        self.separation_start = (
+            None if separation_start is None else float(separation_start)
+        )
         if self.separation_start is not None and not np.isfinite(self.separation_start):
-            raise ParameterError(f"separation_start: expected a finite time, got {separation_start}")
+            raise ParameterError(
+                f"separation_start: expected a finite time, got {separation_start}"
+            )
         # gains, commands, filters
         self._kpp = np.zeros(m)
         self._kpv = np.zeros(m)
@@ -394,7 +424,7 @@ class Controller:
         self._ff = np.zeros(m)
         self._pasf: list[PASF | None] = []
         self._cmd: list[tuple[Command, Command]] = []
-        for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
+        for i, (lv, sl) in enumerate(zip(self.levels, self.slices, strict=True)):
             tag = f"levels[{i}]"
             d = lv.dim
             self._kpp[sl], self._kpv[sl] = lv.periodic.vectors(d, f"{tag}.periodic")
@@ -413,11 +443,17 @@ class Controller:
                         lv.rho,
                         self.dt,
                         2 * d,
-                        start="passthrough" if self.separation_start is not None else lv.pasf_start,
+                        start="passthrough"
+                        if self.separation_start is not None
+                        else lv.pasf_start,
                     )
                 )
-                pcmd = as_command(0.0 if pc is None else pc, d, f"{tag}.periodic_command")
-                acmd = as_command(0.0 if ac is None else ac, d, f"{tag}.aperiodic_command")
+                pcmd = as_command(
+                    0.0 if pc is None else pc, d, f"{tag}.periodic_command"
+                )
+                acmd = as_command(
+                    0.0 if ac is None else ac, d, f"{tag}.aperiodic_command"
+                )
             else:
                 self._pasf.append(None)
                 pcmd = as_command(0.0 if c is None else c, d, f"{tag}.command")
@@ -428,7 +464,7 @@ class Controller:
         self._pc = np.zeros((3, m))  # periodic command value, velocity, acceleration
         self._ac = np.zeros((3, m))
         self._varying_cmds = []
-        for (pcmd, acmd), sl in zip(self._cmd, self.slices):
+        for (pcmd, acmd), sl in zip(self._cmd, self.slices, strict=True):
             for cmd, buf in ((pcmd, self._pc), (acmd, self._ac)):
                 if isinstance(cmd, Constant):
                     cmd.evaluate_into(0.0, buf[0, sl], buf[1, sl], buf[2, sl])
@@ -443,7 +479,11 @@ class Controller:
         elif isinstance(ns, Posture):
             self._ns_kp = gain_vector(ns.kp, n, "null_space.kp")
             self._ns_kv = gain_vector(ns.kv, n, "null_space.kv")
-            self._ns_qref = None if ns.q_ref is None else as_vector(ns.q_ref, robot.nq, "null_space.q_ref")
+            self._ns_qref = (
+                None
+                if ns.q_ref is None
+                else as_vector(ns.q_ref, robot.nq, "null_space.q_ref")
+            )
         else:
             raise ParameterError(
                 f"null_space: expected JointDamping or Posture, got {type(ns).__name__}"
@@ -470,7 +510,7 @@ class Controller:
         self._za_dot = np.zeros(m)
         self._zdd = np.zeros(m)
         self._task_slices = []
-        for lv, sl in zip(self.levels, self.slices):
+        for lv, sl in zip(self.levels, self.slices, strict=True):
             o = sl.start
             for t in lv.tasks:
                 self._task_slices.append((t, slice(o, o + t.dim)))
@@ -490,10 +530,14 @@ class Controller:
         self._a_null = np.zeros(n)
         self._offs = np.array([sl.start for sl in self.slices] + [m], dtype=np.int64)
         self._lam2 = self.damping**2
-        self._rel_tol = max(1e-8, n * np.finfo(float).eps)  # project()'s default rank_tol
+        self._rel_tol = max(
+            1e-8, n * np.finfo(float).eps
+        )  # project()'s default rank_tol
         self._cond2 = priority.CHOLESKY_MAX_CONDITION**2
         self._xi = [
-            None if f is None else (np.zeros(f.size), np.zeros(f.size), np.zeros(f.size))
+            None
+            if f is None
+            else (np.zeros(f.size), np.zeros(f.size), np.zeros(f.size))
             for f in self._pasf
         ]
         if backend not in ("auto", "numba", "numpy"):
@@ -501,7 +545,9 @@ class Controller:
                 f"backend: expected 'auto', 'numba' or 'numpy', got {backend!r}"
             )
         if backend == "numba" and not _kernel.HAVE_NUMBA:
-            raise ParameterError("backend: 'numba' requested but numba is not installed")
+            raise ParameterError(
+                "backend: 'numba' requested but numba is not installed"
+            )
         self.backend = "numba" if backend != "numpy" and _kernel.HAVE_NUMBA else "numpy"
         self._use_kernel = self.backend == "numba"
         self._plan = None
@@ -571,7 +617,9 @@ class Controller:
             ParameterError: If ``t`` is not a number.
         """
         q, v = self.robot.check_state(q, v)
-        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating, np.integer)):
+        if isinstance(t, bool) or not isinstance(
+            t, (int, float, np.floating, np.integer)
+        ):
             raise ParameterError(f"t: expected a number (time [s]), got {t!r}")
         t = float(t)
         if not np.isfinite(t):
@@ -608,9 +656,15 @@ class Controller:
                 H[k] = data.oMf[fid].homogeneous
             plan, refs, masks, J6, dJ6 = self._plan
             _compiled.frame_jacobians(
-                self._Jdata, self._dJdata, H, masks, robot._S_or_eye,
-                robot.actuator_map is not None, robot._vm if robot.actuator_map
-                is not None else v, J6, dJ6,
+                self._Jdata,
+                self._dJdata,
+                H,
+                masks,
+                robot._S_or_eye,
+                robot.actuator_map is not None,
+                robot._vm if robot.actuator_map is not None else v,
+                J6,
+                dJ6,
             )
             _compiled.fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd)
             for task, sl in self._python_tasks:
@@ -621,9 +675,25 @@ class Controller:
         ok = False
         if self._use_kernel:
             ok = _kernel.project_and_integrate(
-                J, Jd, v, X, self._offs, self._lam2, self._rel_tol, self._cond2,
-                self._started, self._x_prev, self._C_prev, self._zbar, self._Gamma,
-                self._Gp, self._Gdv, self._N, self._zbar_dot, self._smin, self._smax,
+                J,
+                Jd,
+                v,
+                X,
+                self._offs,
+                self._lam2,
+                self._rel_tol,
+                self._cond2,
+                self._started,
+                self._x_prev,
+                self._C_prev,
+                self._zbar,
+                self._Gamma,
+                self._Gp,
+                self._Gdv,
+                self._N,
+                self._zbar_dot,
+                self._smin,
+                self._smax,
             )
         if ok:
             self._proj = None
@@ -664,7 +734,8 @@ class Controller:
                     zpd[sl] = p[d:]
                     za[sl] = ap[:d]
                     zad[sl] = ap[d:]
-        # null-space term and torque: qdd = Gamma^+ (zdd - dGamma v) + N a ; tau = M qdd + h
+        # null-space term and torque:
+        # qdd = Gamma^+ (zdd - dGamma v) + N a ; tau = M qdd + h
         use_null = self.m < self.n
         a_null = self._a_null
         if use_null:
@@ -675,9 +746,30 @@ class Controller:
         tau = self._tau_buf
         if self._use_kernel:
             _kernel.pd_torque(
-                active, self._kpp, self._kpv, self._kap, self._kav, self._ff, pc, ac,
-                zbar, zbar_dot, zp, zpd, za, zad, self._Gp, self._Gdv, self._N,
-                a_null, use_null, robot.M, robot.h, self._zdd, self._qdd, tau,
+                active,
+                self._kpp,
+                self._kpv,
+                self._kap,
+                self._kav,
+                self._ff,
+                pc,
+                ac,
+                zbar,
+                zbar_dot,
+                zp,
+                zpd,
+                za,
+                zad,
+                self._Gp,
+                self._Gdv,
+                self._N,
+                a_null,
+                use_null,
+                robot.M,
+                robot.h,
+                self._zdd,
+                self._qdd,
+                tau,
             )
         else:
             zdd = self._zdd
@@ -739,17 +831,40 @@ class Controller:
         plan, refs, masks, J6, dJ6 = self._plan
         fk = self._fast
         _compiled.frame_jacobians(
-            self._Jdata, self._dJdata, H, masks, robot._S_or_eye, fk.mapped,
-            robot._vm if fk.mapped else v, J6, dJ6,
+            self._Jdata,
+            self._dJdata,
+            H,
+            masks,
+            robot._S_or_eye,
+            fk.mapped,
+            robot._vm if fk.mapped else v,
+            J6,
+            dJ6,
         )
         _compiled.fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd)
         for task, sl in self._python_tasks:
             task.fill(X[sl], J[sl], Jd[sl])
         zbar, zbar_dot = self._zbar, self._zbar_dot
         ok = _kernel.project_and_integrate(
-            J, Jd, v, X, self._offs, self._lam2, self._rel_tol, self._cond2,
-            self._started, self._x_prev, self._C_prev, zbar, self._Gamma,
-            self._Gp, self._Gdv, self._N, zbar_dot, self._smin, self._smax,
+            J,
+            Jd,
+            v,
+            X,
+            self._offs,
+            self._lam2,
+            self._rel_tol,
+            self._cond2,
+            self._started,
+            self._x_prev,
+            self._C_prev,
+            zbar,
+            self._Gamma,
+            self._Gp,
+            self._Gdv,
+            self._N,
+            zbar_dot,
+            self._smin,
+            self._smax,
         )
         if ok:
             if self._proj is not None:
@@ -779,9 +894,29 @@ class Controller:
                     split[i] = False
         tau = self._tau_buf
         _kernel.split_pd_torque(
-            active, fk.idx, fk.level_split, fk.p_all, fk.a_all, fk.gains, self._pc,
-            self._ac, zbar, zbar_dot, fk.parts, self._Gp, self._Gdv, self._N, fk.ns,
-            self.m < self.n, q, v, robot.M, robot.h, self._zdd, self._qdd, tau,
+            active,
+            fk.idx,
+            fk.level_split,
+            fk.p_all,
+            fk.a_all,
+            fk.gains,
+            self._pc,
+            self._ac,
+            zbar,
+            zbar_dot,
+            fk.parts,
+            self._Gp,
+            self._Gdv,
+            self._N,
+            fk.ns,
+            self.m < self.n,
+            q,
+            v,
+            robot.M,
+            robot.h,
+            self._zdd,
+            self._qdd,
+            tau,
         )
         self._tau_raw[:] = tau
         saturated = False
@@ -828,14 +963,17 @@ class Controller:
         # the PASF input of every separated level, [zbar_i; zbar_dot_i], in one array
         rows, dst_val, dst_dot = [], [], []
         idx = np.full((3, m), -1, dtype=np.int64)
-        sizes = [2 * (sl.stop - sl.start) for lv, sl in zip(self.levels, self.slices)
-                 if lv.separated]
+        sizes = [
+            2 * (sl.stop - sl.start)
+            for lv, sl in zip(self.levels, self.slices, strict=True)
+            if lv.separated
+        ]
         fk.xi_all = np.zeros(sum(sizes))
         fk.p_all = np.zeros(sum(sizes))
         fk.a_all = np.zeros(sum(sizes))
         fk.sep = []
         o = 0
-        for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
+        for i, (lv, sl) in enumerate(zip(self.levels, self.slices, strict=True)):
             idx[2, sl] = i
             if not lv.separated:
                 continue
@@ -847,7 +985,9 @@ class Controller:
                 idx[0, sl.start + k] = o + k
                 idx[1, sl.start + k] = o + d + k
             seg = slice(o, o + 2 * d)
-            fk.sep.append((i, self._pasf[i], fk.xi_all[seg], fk.p_all[seg], fk.a_all[seg]))
+            fk.sep.append(
+                (i, self._pasf[i], fk.xi_all[seg], fk.p_all[seg], fk.a_all[seg])
+            )
             o += 2 * d
         fk.rows = np.array(rows, dtype=np.int64)
         fk.dst_val = np.array(dst_val, dtype=np.int64)
@@ -859,8 +999,10 @@ class Controller:
         self._zp, self._zp_dot, self._za, self._za_dot = fk.parts
 
     def _numpy_projection(self, J, Jd, v, X, t) -> None:
-        """The NumPy path of the projection and of eq. (31) (also the fallback of
-        the compiled kernel at rank loss)."""
+        """The NumPy path of the projection and of eq. (31).
+
+        Also the fallback of the compiled kernel at rank loss.
+        """
         Js = [J[sl] for sl in self.slices]
         Jds = [Jd[sl] for sl in self.slices]
         proj = priority.project(Js, Jds, damping=self.damping, warn=False)
@@ -895,7 +1037,7 @@ class Controller:
         pc, ac = self._pc, self._ac
         diags = self.diagnostics
         levels = []
-        for i, (lv, sl) in enumerate(zip(self.levels, self.slices)):
+        for i, (lv, sl) in enumerate(zip(self.levels, self.slices, strict=True)):
             levels.append(
                 LevelResult(
                     name=lv.name,
@@ -945,8 +1087,10 @@ class Controller:
 
     @property
     def periodic(self) -> np.ndarray:
-        """Periodic part of ``zbar`` at the last tick (``zbar`` on conventional
-        levels and before the separation starts) (view)."""
+        """Periodic part of ``zbar`` at the last tick (view).
+
+        Equal to ``zbar`` on conventional levels and before the separation starts.
+        """
         return self._zp
 
     @property
@@ -961,8 +1105,10 @@ class Controller:
 
     @property
     def commands(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(periodic, aperiodic)`` command values of the last tick; a
-        conventional level's command is in the first (views)."""
+        """``(periodic, aperiodic)`` command values of the last tick (views).
+
+        A conventional level's command is in the first.
+        """
         return self._pc[0], self._ac[0]
 
     @property
@@ -975,17 +1121,24 @@ class Controller:
             lo, hi = float(self._smin[i]), float(self._smax[i])
             out.append(
                 priority.LevelDiagnostics(
-                    dim=d, rank=d, sigma_min=lo, sigma_max=hi,
+                    dim=d,
+                    rank=d,
+                    sigma_min=lo,
+                    sigma_max=hi,
                     condition=hi / lo if lo > 0 else float("inf"),
-                    rank_deficient=False, damped=self._lam2 > 0, solver="cholesky",
+                    rank_deficient=False,
+                    damped=self._lam2 > 0,
+                    solver="cholesky",
                 )
             )
         return tuple(out)
 
     @property
     def rank_deficient(self) -> np.ndarray:
-        """Per-level rank-loss flags of the last tick, (k,) bool (view; cheaper
-        than :attr:`diagnostics`)."""
+        """Per-level rank-loss flags of the last tick, (k,) bool (view).
+
+        Cheaper than :attr:`diagnostics`.
+        """
         return self._rank_def
 
     @property

@@ -9,22 +9,22 @@ already catches those keeps working. Warnings derive from :class:`PapcWarning`.
 from __future__ import annotations
 
 __all__ = [
-    "PapcError",
-    "InputError",
-    "ShapeError",
-    "NonFiniteError",
-    "ParameterError",
-    "NotFoundError",
     "FrameNotFound",
+    "InputError",
     "JointNotFound",
-    "RobotNotFound",
-    "ModelError",
-    "TaskStackError",
-    "ScenarioError",
-    "PapcWarning",
-    "RankLossWarning",
-    "SaturationWarning",
     "LimitWarning",
+    "ModelError",
+    "NonFiniteError",
+    "NotFoundError",
+    "PapcError",
+    "PapcWarning",
+    "ParameterError",
+    "RankLossWarning",
+    "RobotNotFound",
+    "SaturationWarning",
+    "ScenarioError",
+    "ShapeError",
+    "TaskStackError",
 ]
 
 
@@ -74,17 +74,26 @@ class JointNotFound(NotFoundError):
 
 
 class RobotNotFound(NotFoundError):
-    """A robot name is neither a file, a bundled model nor an example-robot-data robot."""
+    """A robot name that cannot be resolved.
+
+    It is neither a file, a bundled model nor an example-robot-data robot.
+    """
 
 
 class ModelError(PapcError):
-    """A robot description cannot be used: missing or malformed URDF, missing mesh,
-    missing inertia, floating base where a fixed base is needed."""
+    """A robot description cannot be used.
+
+    Causes: missing or malformed URDF, missing mesh, missing inertia, floating base
+    where a fixed base is needed.
+    """
 
 
 class TaskStackError(PapcError, ValueError):
-    """The task stack cannot be built (e.g. the task dimensions add up to more than
-    the robot's degrees of freedom, or a task appears twice)."""
+    """The task stack cannot be built.
+
+    E.g. the task dimensions add up to more than the robot's degrees of freedom, or
+    a task appears twice.
+    """
 
 
 class ScenarioError(PapcError, ValueError):
@@ -96,8 +105,10 @@ class PapcWarning(UserWarning):
 
 
 class RankLossWarning(PapcWarning):
-    """A priority level lost rank (singularity or conflicting tasks); emitted once
-    per episode, not once per tick."""
+    """A priority level lost rank (singularity or conflicting tasks).
+
+    Emitted once per episode, not once per tick.
+    """
 
 
 class SaturationWarning(PapcWarning):

@@ -77,8 +77,10 @@ METHODS = ("conventional", "proposed")
 
 
 def periodic_command() -> Constant | Sinusoid:
-    """Level-2 periodic command (53) [m]: ``(-0.05 sin wt, 0.3 - 0.05 (1 - cos wt),
-    0.1 sin wt)``, ``w = 2 pi / 3``."""
+    """Level-2 periodic command (53) [m].
+
+    ``(-0.05 sin wt, 0.3 - 0.05 (1 - cos wt), 0.1 sin wt)``, ``w = 2 pi / 3``.
+    """
     return Constant([0.0, 0.3, 0.0]) + Sinusoid(
         [-0.05, 0.05, 0.1],
         period=PAPER.period,
@@ -119,7 +121,14 @@ def initial_configuration() -> np.ndarray:
     right below with the gap equal to the ball diameter: ``z2 = 0.1 - D``.
     """
     return np.array(
-        [math.pi / 6, math.pi / 3, 0.0, math.pi / 6, math.pi / 3, 0.1 - PAPER.ball_diameter]
+        [
+            math.pi / 6,
+            math.pi / 3,
+            0.0,
+            math.pi / 6,
+            math.pi / 3,
+            0.1 - PAPER.ball_diameter,
+        ]
     )
 
 
@@ -185,7 +194,11 @@ def build(
             name="L2 upper tip position",
         )
     controller = Controller(
-        robot, [level1, level2], dt, separation_start=p.separation_start, backend=backend
+        robot,
+        [level1, level2],
+        dt,
+        separation_start=p.separation_start,
+        backend=backend,
     )
     disturbances = [
         BallContact(
@@ -202,8 +215,10 @@ def build(
             Push("upper_tip", p.push_force, p.push_start, p.push_stop, ramp=p.push_ramp)
         )
     if record_every is None:
-        record_every = max(1, int(round(1e-3 / dt)))
-    sim = Simulator(robot, controller, disturbances=disturbances, record_every=record_every)
+        record_every = max(1, round(float(1e-3 / dt)))
+    sim = Simulator(
+        robot, controller, disturbances=disturbances, record_every=record_every
+    )
     return ExperimentSetup(
         method=method,
         robot=robot,
@@ -255,7 +270,9 @@ def _method_numbers(log, t1: float, windows: dict, push: tuple[float, float]) ->
     for name, (a, b) in windows.items():
         w = _window(log, a, b)
         out["rms_error"][name] = {
-            f"L{lvl + 1} {axes[j]}": _rms(err[w, 3 * lvl + j]) for lvl in range(2) for j in range(3)
+            f"L{lvl + 1} {axes[j]}": _rms(err[w, 3 * lvl + j])
+            for lvl in range(2)
+            for j in range(3)
         }
         out["rms_periodic_error"][name] = {
             f"L2 {axes[j]}": _rms(per_err[w, 3 + j]) for j in range(3)
@@ -272,7 +289,9 @@ def _method_numbers(log, t1: float, windows: dict, push: tuple[float, float]) ->
     # largest deviation 2-5 s after release
     post = _window(log, push_stop + 2.0, push_stop + 5.0)
     out["max_deviation_after_release_m"] = {
-        f"L2 {ax}": float(np.max(np.abs(err[post, 3 + j]))) if post.any() else float("nan")
+        f"L2 {ax}": float(np.max(np.abs(err[post, 3 + j])))
+        if post.any()
+        else float("nan")
         for j, ax in enumerate("xyz")
     }
     ball = np.linalg.norm(_force(log, "ball"), axis=1)
@@ -354,7 +373,10 @@ def summarize(
                 }
             )
         bf = num["ball_force_N"]
-        dev = max(abs(bf["min_20_to_end"] - bf["steady"]), abs(bf["max_20_to_end"] - bf["steady"]))
+        dev = max(
+            abs(bf["min_20_to_end"] - bf["steady"]),
+            abs(bf["max_20_to_end"] - bf["steady"]),
+        )
         rel = dev / bf["steady"] if bf["steady"] > 0 else float("inf")
         tasks.append(
             {
@@ -373,7 +395,8 @@ def summarize(
             tasks.append(
                 {
                     "task": f"L2 upper {ax} (periodic positioning)",
-                    "criterion": f"RMS tracking error of the controlled coordinate ({what}) "
+                    "criterion": "RMS tracking error of the controlled "
+                    f"coordinate ({what}) "
                     "< 1 mm before and after the push",
                     "measured": worst,
                     "during_push": num[table]["during"][key],
@@ -387,7 +410,8 @@ def summarize(
                     tasks.append(
                         {
                             "task": f"L2 upper {ax} (aperiodic compliance)",
-                            "criterion": "compliance >= 3 x conventional under the push",
+                            "criterion": "compliance >= 3 x conventional "
+                            "under the push",
                             "measured": None,
                             "realized": False,
                             "note": "not exercised: the push has no z component",
@@ -461,7 +485,9 @@ def run_experiment(
         path = out / f"log_{method}.npz"
         log.save(path)
         files.append(str(path))
-    summary = report(logs, out, t1=t1, t0=t0, dt=dt, quick=quick, html=html, figures=figures)
+    summary = report(
+        logs, out, t1=t1, t0=t0, dt=dt, quick=quick, html=html, figures=figures
+    )
     summary["wall_time_s"] = timing
     summary["real_time_factor"] = {m: (t1 - t0) / s for m, s in timing.items()}
     summary["files"] = files + summary["files"]
@@ -510,14 +536,17 @@ def report(
         "feedforward": True,
         "paper": {k: getattr(PAPER, k) for k in PAPER.__dataclass_fields__},
     }
-    summary["level1_max_difference_before_push_m"] = _level1_difference(logs, PAPER.push_start)
+    summary["level1_max_difference_before_push_m"] = _level1_difference(
+        logs, PAPER.push_start
+    )
     if figures:
         from . import plots
 
         for method in METHODS:
+            fig_no = "Fig. 5" if method == "conventional" else "Fig. 6"
             fig = plots.tracking_figure(
                 logs[method],
-                title=f"{method} method ({'Fig. 5' if method == 'conventional' else 'Fig. 6'})",
+                title=f"{method} method ({fig_no})",
             )
             path = out / f"fig_{method}.png"
             plots.save_figure(fig, path)
@@ -544,7 +573,7 @@ def report(
             push_frames={"push": "upper_tip", "ball": "upper_tip"},
         )
         files.append(str(path))
-    summary["files"] = files + [str(out / "summary.json")]
+    summary["files"] = [*files, str(out / "summary.json")]
     with open(out / "summary.json", "w") as fh:
         json.dump(summary, fh, indent=2, default=_json_default)
     return summary

@@ -397,8 +397,11 @@ class _Log:
     forces: dict[str, np.ndarray]
 
     def push_mask(self) -> np.ndarray:
-        """Samples where a push acts: forces named ``push*`` (the simulator's and
-        the scenarios' names for pushes), not contacts such as the ball."""
+        """Samples where a push acts.
+
+        Pushes are the forces named ``push*`` (the simulator's and the scenarios'
+        names for pushes), not contacts such as the ball.
+        """
         mask = np.zeros(self.t.shape[0], dtype=bool)
         for name, f in self.forces.items():
             if name.startswith("push"):

@@ -39,7 +39,6 @@ from .exceptions import (
     ModelError,
     ParameterError,
     RobotNotFound,
-    ShapeError,
 )
 
 if sys.version_info >= (3, 11):
@@ -127,8 +126,11 @@ def _erd_share() -> Path | None:
 
 
 def _bundled_dir() -> Path:
-    """The bundled ``robots/`` folder: ``papc.robots`` when installed, else the
-    source tree's top-level ``robots/`` (a checkout used without installing)."""
+    """The bundled ``robots/`` folder.
+
+    ``papc.robots`` when installed, else the source tree's top-level ``robots/``
+    (a checkout used without installing).
+    """
     try:
         return Path(str(importlib.resources.files("papc.robots")))
     except ModuleNotFoundError:
@@ -356,7 +358,9 @@ class Robot:
         self.actuator_map = actuator_map
         self._S = actuator_map.S if actuator_map is not None else None
         self._S_inv = np.linalg.inv(self._S) if self._S is not None else None
-        self._S_or_eye = np.eye(model.nv) if self._S is None else np.ascontiguousarray(self._S)
+        self._S_or_eye = (
+            np.eye(model.nv) if self._S is None else np.ascontiguousarray(self._S)
+        )
         self._model_gravity = model.gravity.linear.copy()
         self.gravity = gravity
         self.nq = model.nq
@@ -592,8 +596,9 @@ class Robot:
         return self.data.oMf[frame_id]
 
     def frame_jacobian(self, frame_id: int) -> np.ndarray:
-        """Frame Jacobian (6, nv), world-aligned at the frame origin: rows
-        ``[linear; angular]``, [m/rad] and [-]; control coordinates.
+        """Frame Jacobian (6, nv), world-aligned at the frame origin.
+
+        Rows ``[linear; angular]``, [m/rad] and [-]; control coordinates.
 
         Computed once per update and cached (tasks sharing a frame share it);
         treat the array as read-only.
@@ -605,8 +610,10 @@ class Robot:
         return J
 
     def frame_jacobian_dot(self, frame_id: int) -> np.ndarray:
-        """Time derivative of :meth:`frame_jacobian` at the last ``(q, v)``
-        (cached per update like it)."""
+        """Time derivative of :meth:`frame_jacobian` at the last ``(q, v)``.
+
+        Cached per update like it.
+        """
         J = self._jacdot_cache.get(frame_id)
         if J is None:
             J = self._map(
@@ -646,8 +653,10 @@ class Robot:
 
     @property
     def data_sim(self) -> pin.Data:
-        """A second Pinocchio data for the simulator, so that it never overwrites
-        the controller's cache."""
+        """A second Pinocchio data for the simulator.
+
+        So that it never overwrites the controller's cache.
+        """
         if not hasattr(self, "_data_sim"):
             self._data_sim = self.model.createData()
         return self._data_sim

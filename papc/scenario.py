@@ -292,8 +292,11 @@ class Scenario:
 # bundled scenarios
 # --------------------------------------------------------------------------- #
 def _bundled_dir() -> Path:
-    """The bundled scenarios: ``papc.scenarios`` when installed, else the source
-    tree's ``examples/scenarios/`` (a checkout used without installing)."""
+    """The bundled scenarios folder.
+
+    ``papc.scenarios`` when installed, else the source tree's ``examples/scenarios/``
+    (a checkout used without installing).
+    """
     try:
         return Path(str(importlib.resources.files("papc.scenarios")))
     except ModuleNotFoundError:

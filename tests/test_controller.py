@@ -356,9 +356,14 @@ def test_backends_agree_on_every_task_type(baxter):
 
     def levels():
         return [
-            Level(papc.RelativePose("left_gripper", "right_gripper"), gains=Gains(100, 20)),
             Level(
-                [papc.FramePose("left_gripper", position_axes="xz"), papc.CenterOfMass(axes="y")],
+                papc.RelativePose("left_gripper", "right_gripper"), gains=Gains(100, 20)
+            ),
+            Level(
+                [
+                    papc.FramePose("left_gripper", position_axes="xz"),
+                    papc.CenterOfMass(axes="y"),
+                ],
                 gains=Gains(50, 10),
             ),
             Level(papc.FramePosition("right_lower_elbow", axes="z"), gains=Gains(9, 3)),

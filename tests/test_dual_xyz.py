@@ -33,9 +33,17 @@ def test_jacobians_and_mass_matrix_equal_the_paper(dual_xyz):
         assert np.abs(up.jacobian() - J2).max() <= 1e-12
         assert np.abs(dual_xyz.M - M_paper).max() <= 1e-12
         # positions: the paper's coordinates, the lower tip 0.1 m below its stage z
-        x_up = [0.3 * (np.cos(th1) - np.sin(th2)), 0.3 * (np.sin(th1) + np.cos(th2)), z1]
+        x_up = [
+            0.3 * (np.cos(th1) - np.sin(th2)),
+            0.3 * (np.sin(th1) + np.cos(th2)),
+            z1,
+        ]
         assert np.allclose(up.value(), x_up, atol=1e-12)
-        x_lo = [0.3 * (np.cos(th3) - np.sin(th4)), 0.3 * (np.sin(th3) + np.cos(th4)), z2 - 0.1]
+        x_lo = [
+            0.3 * (np.cos(th3) - np.sin(th4)),
+            0.3 * (np.sin(th3) + np.cos(th4)),
+            z2 - 0.1,
+        ]
         assert np.allclose(rel.value(), np.array(x_up) - x_lo, atol=1e-12)
 
 

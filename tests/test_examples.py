@@ -26,7 +26,9 @@ def run_script(path: Path, argv: list[str]) -> None:
 
 def test_dual_xyz_grasp_quick(tmp_path, capsys):
     out = tmp_path / "out"
-    run_script(EXAMPLES / "dual_xyz_grasp.py", ["--out", str(out), "--quick", "--quiet"])
+    run_script(
+        EXAMPLES / "dual_xyz_grasp.py", ["--out", str(out), "--quick", "--quiet"]
+    )
     printed = capsys.readouterr().out
     assert "conventional:" in printed and "proposed:" in printed
     summary = json.loads((out / "summary.json").read_text())

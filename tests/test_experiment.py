@@ -18,7 +18,7 @@ def test_scenario_file_builds_the_experiment_controller():
     assert np.array_equal(scn.q0, ref.q0) or np.allclose(scn.q0, ref.q0, atol=1e-15)
     assert scn.controller.dt == ref.controller.dt
     assert scn.controller.separation_start == ref.controller.separation_start
-    for a, b in zip(scn.controller.levels, ref.controller.levels):
+    for a, b in zip(scn.controller.levels, ref.controller.levels, strict=True):
         assert a.separated == b.separated
         for ga, gb in ((a.periodic, b.periodic), (a.aperiodic, b.aperiodic)):
             assert np.array_equal(ga.vectors(3, "a")[0], gb.vectors(3, "b")[0])
@@ -72,9 +72,15 @@ def test_level1_unaffected_by_level2():
             )
         else:
             l2 = setup.controller.levels[1]
-        l1_new = papc.Level(l1.tasks[0].__class__("upper_tip", "lower_tip"), gains=l1.gains, command=[0, 0, 0])
+        l1_new = papc.Level(
+            l1.tasks[0].__class__("upper_tip", "lower_tip"),
+            gains=l1.gains,
+            command=[0, 0, 0],
+        )
         ctrl = papc.Controller(setup.robot, [l1_new, l2], 1e-3, separation_start=0.0)
-        sim = papc.Simulator(setup.robot, ctrl, disturbances=setup.simulator.disturbances)
+        sim = papc.Simulator(
+            setup.robot, ctrl, disturbances=setup.simulator.disturbances
+        )
         runs.append(sim.run(setup.q0, setup.v0, -1.0, 1.5, progress=False))
     a, b = runs
     assert np.abs(a.x[:, 3:] - b.x[:, 3:]).max() > 1e-3  # level 2 did differ
@@ -101,7 +107,9 @@ def test_proposed_yields_more_while_periodic_part_tracks(short_runs):
 
     d_conv, d_prop = displacement(conv), displacement(prop)
     assert np.all(d_prop > 3.0 * d_conv)
-    per_err = np.abs(prop.periodic[plateau, 3:5] - prop.periodic_command[plateau, 3:5]).max(axis=0)
+    per_err = np.abs(
+        prop.periodic[plateau, 3:5] - prop.periodic_command[plateau, 3:5]
+    ).max(axis=0)
     assert np.all(per_err < 0.05 * d_prop)
 
 
@@ -117,7 +125,7 @@ def test_quick_summary_criteria_come_from_measurements(short_runs):
     windows = {"before": (-1.0, 1.0), "during": (1.0, 3.5), "after": (3.5, 3.6)}
     summary = experiment.summarize(short_runs, t1=3.6, windows=windows, push=(1.0, 3.5))
     json.dumps(summary)  # JSON-ready
-    for method, d in summary["methods"].items():
+    for d in summary["methods"].values():
         assert d["tasks_realized"] == sum(t["realized"] for t in d["tasks"])
         for task in d["tasks"]:
             assert set(task) >= {"task", "criterion", "measured", "realized"}
@@ -126,7 +134,10 @@ def test_quick_summary_criteria_come_from_measurements(short_runs):
 
 
 def test_summary_rejects_empty_windows(short_runs):
-    with pytest.raises(papc.ParameterError, match=r"windows\['before'\] = \(20.0, 30.0\) s: expected samples"):
+    with pytest.raises(
+        papc.ParameterError,
+        match=r"windows\['before'\] = \(20.0, 30.0\) s: expected samples",
+    ):
         experiment.summarize(short_runs, t1=3.6)
 
 

@@ -40,7 +40,9 @@ def write(tmp_path, text, name="robot.urdf"):
 
 
 def test_load_from_path_bundled_and_example_robot_data(tmp_path):
-    path = write(tmp_path, TWO_LINK.format(inertial=INERTIAL, geom='<box size="0.1 0.1 0.1"/>'))
+    path = write(
+        tmp_path, TWO_LINK.format(inertial=INERTIAL, geom='<box size="0.1 0.1 0.1"/>')
+    )
     robot = papc.load_robot(path)
     assert robot.nv == 2 and robot.joint_names == ("j1", "j2")
     assert "l2" in robot.frame_names
@@ -48,7 +50,9 @@ def test_load_from_path_bundled_and_example_robot_data(tmp_path):
     for name in ("panda", "ur5", "baxter", "g1"):
         assert name in papc.example_robot_names()
     ur5 = papc.load_robot("ur5")
-    assert ur5.visual_model is not None and ur5.visual_model.ngeoms > 0  # package:// meshes
+    assert (
+        ur5.visual_model is not None and ur5.visual_model.ngeoms > 0
+    )  # package:// meshes
 
 
 def test_locked_joints(panda):
@@ -71,7 +75,9 @@ def test_update_is_one_pass_and_matches_pinocchio(panda):
     M = pin.crba(panda.model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
     assert np.allclose(panda.M, M, atol=1e-12)
-    assert np.allclose(panda.h, pin.nonLinearEffects(panda.model, data, q, v), atol=1e-12)
+    assert np.allclose(
+        panda.h, pin.nonLinearEffects(panda.model, data, q, v), atol=1e-12
+    )
     fid = panda.frame_id("panda_hand")
     pin.computeJointJacobians(panda.model, data, q)
     pin.framesForwardKinematics(panda.model, data, q)
@@ -91,14 +97,19 @@ def test_missing_file(tmp_path):
 
 def test_malformed_xml(tmp_path):
     path = write(tmp_path, "<robot name='x'><link name='a'></robot>")
-    with pytest.raises(ModelError, match=r"robot\.urdf: malformed XML: mismatched tag: line 1"):
+    with pytest.raises(
+        ModelError, match=r"robot\.urdf: malformed XML: mismatched tag: line 1"
+    ):
         papc.load_robot(path)
 
 
 def test_missing_mesh(tmp_path):
     geom = '<mesh filename="package://nowhere/meshes/l1.stl"/>'
     path = write(tmp_path, TWO_LINK.format(inertial=INERTIAL, geom=geom))
-    with pytest.raises(ModelError, match=r"link 'l1': visual mesh 'package://nowhere/meshes/l1\.stl' not found"):
+    with pytest.raises(
+        ModelError,
+        match=r"link 'l1': visual mesh 'package://nowhere/meshes/l1\.stl' not found",
+    ):
         papc.load_robot(path)
     # geometry=False skips meshes: the kinematic model still loads
     assert papc.load_robot(path, geometry=False).nv == 2
@@ -113,25 +124,41 @@ def test_unknown_link_in_joint(tmp_path):
 
 
 def test_missing_inertia(tmp_path):
-    path = write(tmp_path, TWO_LINK.format(inertial="", geom='<box size="0.1 0.1 0.1"/>'))
-    with pytest.raises(ModelError, match=r"mass matrix is singular.*expected an <inertial>"):
+    path = write(
+        tmp_path, TWO_LINK.format(inertial="", geom='<box size="0.1 0.1 0.1"/>')
+    )
+    with pytest.raises(
+        ModelError, match=r"mass matrix is singular.*expected an <inertial>"
+    ):
         papc.load_robot(path)
 
 
 def test_unknown_joint_to_lock():
-    with pytest.raises(JointNotFound, match=r"cannot lock joint 'panda_finger_joint3'.*did you mean 'panda_finger_joint2', 'panda_finger_joint1'"):
+    with pytest.raises(
+        JointNotFound,
+        match=r"cannot lock joint 'panda_finger_joint3'.*"
+        r"did you mean 'panda_finger_joint2', 'panda_finger_joint1'",
+    ):
         papc.load_robot("panda", locked_joints=("panda_finger_joint3",), geometry=False)
 
 
 def test_unknown_robot_name_lists_names():
-    with pytest.raises(RobotNotFound, match=r"unknown robot 'pandaa'.*did you mean 'panda'.*known: .*dual_xyz"):
+    with pytest.raises(
+        RobotNotFound,
+        match=r"unknown robot 'pandaa'.*did you mean 'panda'.*known: .*dual_xyz",
+    ):
         papc.load_robot("pandaa")
 
 
 def test_unknown_frame_and_joint(panda):
-    with pytest.raises(papc.FrameNotFound, match=r"no frame 'pand_hand' in panda; did you mean 'panda_hand'"):
+    with pytest.raises(
+        papc.FrameNotFound,
+        match=r"no frame 'pand_hand' in panda; did you mean 'panda_hand'",
+    ):
         panda.frame_id("pand_hand")
-    with pytest.raises(JointNotFound, match=r"no joint 'panda_joint9' in panda; did you mean"):
+    with pytest.raises(
+        JointNotFound, match=r"no joint 'panda_joint9' in panda; did you mean"
+    ):
         panda.joint_index("panda_joint9")
     with pytest.raises(papc.FrameNotFound, match="did you mean 'panda_hand'"):
         papc.FramePosition("pand_hand", robot=panda)
@@ -141,7 +168,12 @@ def test_unknown_frame_and_joint(panda):
     ("q", "v", "error", "match"),
     [
         (np.zeros(6), np.zeros(7), ShapeError, r"q: expected shape \(7,\), got \(6,\)"),
-        (np.zeros(7), np.zeros((7, 1)), ShapeError, r"v: expected shape \(7,\), got \(7, 1\)"),
+        (
+            np.zeros(7),
+            np.zeros((7, 1)),
+            ShapeError,
+            r"v: expected shape \(7,\), got \(7, 1\)",
+        ),
         (np.full(7, np.nan), np.zeros(7), NonFiniteError, "q: expected finite values"),
         (np.zeros(7), np.full(7, np.inf), NonFiniteError, "v: expected finite values"),
         ("abc", np.zeros(7), ShapeError, "q: expected a vector of numbers"),
@@ -153,13 +185,20 @@ def test_bad_state(panda, q, v, error, match):
 
 
 def test_bad_task_arguments():
-    with pytest.raises(papc.ParameterError, match=r"axes: expected a subset of 'xyz' without repeats, got 'xw'"):
+    with pytest.raises(
+        papc.ParameterError,
+        match=r"axes: expected a subset of 'xyz' without repeats, got 'xw'",
+    ):
         papc.FramePosition("a", axes="xw")
     with pytest.raises(papc.ParameterError, match="expected a frame other than 'a'"):
         papc.RelativePosition("a", "a")
-    with pytest.raises(papc.ParameterError, match="expressed: expected 'world' or 'reference'"):
+    with pytest.raises(
+        papc.ParameterError, match="expressed: expected 'world' or 'reference'"
+    ):
         papc.RelativePosition("a", "b", expressed="body")
-    with pytest.raises(papc.ParameterError, match="reference: expected a rotation matrix"):
+    with pytest.raises(
+        papc.ParameterError, match="reference: expected a rotation matrix"
+    ):
         papc.FrameOrientation("a", reference=np.ones((3, 3)))
     with pytest.raises(papc.ParameterError, match="joints: expected distinct names"):
         papc.JointPosture(["a", "a"])

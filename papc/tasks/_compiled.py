@@ -32,7 +32,9 @@ PYTHON = 9
 
 
 @_jit
-def frame_jacobians(Jdata, dJdata, H, masks, S, mapped, vm, J6, dJ6):  # pragma: no cover
+def frame_jacobians(
+    Jdata, dJdata, H, masks, S, mapped, vm, J6, dJ6
+):  # pragma: no cover
     """World-aligned frame Jacobians and their derivatives (control coordinates)."""
     nf = H.shape[0]
     nvm = Jdata.shape[1]
@@ -86,7 +88,9 @@ def fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd):  # pragma: no cover - co
         elif code == RELATIVE_POSITION:
             d = H[a, :3, 3] - H[b, :3, 3]
             Rb = H[b, :3, :3].copy()
-            val, Jr, Jdr = _relative_terms(d, J6[a], J6[b], dJ6[a], dJ6[b], Rb, v, plan[e, 8] != 0)
+            val, Jr, Jdr = _relative_terms(
+                d, J6[a], J6[b], dJ6[a], dJ6[b], Rb, v, plan[e, 8] != 0
+            )
         elif code == ORIENTATION:
             R = H[a, :3, :3].copy()
             Rref = refs[e].reshape(3, 3)
@@ -156,11 +160,23 @@ def build_plan(robot, task_slices):
         elif kind is FramePose:
             k = task._pos.dim
             add(POSITION, fidx(task._pos.frame_id), 0, r0, task._pos.axes)
-            add(ORIENTATION, fidx(task._rot.frame_id), 0, r0 + k, task._rot.axes,
-                ref=task._rot.reference)
+            add(
+                ORIENTATION,
+                fidx(task._rot.frame_id),
+                0,
+                r0 + k,
+                task._rot.axes,
+                ref=task._rot.reference,
+            )
         elif kind is RelativePosition:
-            add(RELATIVE_POSITION, fidx(task.frame_id), fidx(task.reference_frame_id),
-                r0, task.axes, flag=int(task.expressed == "reference"))
+            add(
+                RELATIVE_POSITION,
+                fidx(task.frame_id),
+                fidx(task.reference_frame_id),
+                r0,
+                task.axes,
+                flag=int(task.expressed == "reference"),
+            )
         elif kind is RelativePose:
             a, b = fidx(task.frame_id), fidx(task.reference_frame_id)
             k = len(task._pa)
@@ -168,8 +184,19 @@ def build_plan(robot, task_slices):
             add(RELATIVE_ORIENTATION, a, b, r0 + k, task._oa, ref=task.reference)
         elif kind is JointPosture:
             for k in range(task.dim):
-                plan.append([POSTURE, 0, 0, r0 + k, 1, int(task.indices[k]),
-                             int(task._q_indices[k]), 0, 0])
+                plan.append(
+                    [
+                        POSTURE,
+                        0,
+                        0,
+                        r0 + k,
+                        1,
+                        int(task.indices[k]),
+                        int(task._q_indices[k]),
+                        0,
+                        0,
+                    ]
+                )
                 refs.append(eye)
         else:
             plan.append([PYTHON, 0, 0, r0, task.dim, 0, 0, 0, 0])

@@ -95,7 +95,8 @@ def log3(R):  # pragma: no cover - compiled
         out[1] = k * w1
         out[2] = k * w2
     else:
-        # near pi: the axis from the symmetric part, R + R^T = 2 cos I + 2 (1 - cos) n n^T
+        # near pi: the axis from the symmetric part,
+        # R + R^T = 2 cos I + 2 (1 - cos) n n^T
         d = np.array([R[0, 0], R[1, 1], R[2, 2]])
         i = int(np.argmax(d))
         a = np.empty(3)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..exceptions import ParameterError, PapcError
+from ..exceptions import PapcError, ParameterError
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -112,7 +112,10 @@ class Task(ABC):
 
     @abstractmethod
     def _bind(self, robot: Robot) -> None:
-        """Resolve names on ``robot``, set :attr:`dim`, :attr:`labels`, :attr:`units`."""
+        """Resolve names on ``robot``.
+
+        Sets :attr:`dim`, :attr:`labels` and :attr:`units`.
+        """
 
     # ----------------------------------------------------------------- per tick
     @abstractmethod

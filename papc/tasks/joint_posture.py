@@ -91,7 +91,10 @@ class JointPosture(Task):
             }
         else:
             kinds = {robot.model.joints[robot.model.getJointId(joint)].shortname()}
-        linear = all("Prismatic" in k or k in ("JointModelPX", "JointModelPY", "JointModelPZ") for k in kinds)
+        linear = all(
+            "Prismatic" in k or k in ("JointModelPX", "JointModelPY", "JointModelPZ")
+            for k in kinds
+        )
         return "m" if kinds and linear else "rad"
 
     def fill(self, x: np.ndarray, J: np.ndarray, J_dot: np.ndarray) -> None:

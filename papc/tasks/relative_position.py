@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..exceptions import ParameterError
 from .._kernel import _jit
+from ..exceptions import ParameterError
 from ._so3 import skew
 from .base import Task, parse_axes
 
