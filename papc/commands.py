@@ -559,6 +559,18 @@ class Sum(Command):
         self._value = np.empty(self._dim)
         self._velocity = np.empty(self._dim)
         self._acceleration = np.empty(self._dim)
+        # one sinusoid plus constants: one compiled call with the constants folded
+        # into its offset (same arithmetic up to the order of one addition)
+        self._fused = None
+        if len(varying) == 1 and type(varying[0]) is Sinusoid and _kernel.HAVE_NUMBA:
+            s = varying[0]
+            offset = s._offset + (self._constant if self._constant is not None else 0.0)
+            self._fused = (
+                s._omega,
+                s._phase,
+                s._amplitude,
+                np.ascontiguousarray(offset),
+            )
 
     @property
     def terms(self) -> tuple[Command, ...]:
@@ -604,6 +616,19 @@ class Sum(Command):
         acceleration_out: np.ndarray,
     ) -> None:
         """Write the sums of the terms; unchecked (see Command)."""
+        fused = self._fused
+        if fused is not None:
+            _kernel.sinusoid(
+                float(t),
+                fused[0],
+                fused[1],
+                fused[2],
+                fused[3],
+                value_out,
+                velocity_out,
+                acceleration_out,
+            )
+            return
         self._accumulate(False, t, value_out, velocity_out, acceleration_out)
 
     def _evaluate_checked(
