@@ -348,6 +348,15 @@ class Controller:
         damping: Damped-least-squares factor for the projection (0: exact).
         torque_limit: Per-joint torque limits [N m]/[N] (True: the robot's effort
             limits; None: no saturation).
+        zbar_leak: Rate [1/s] at which the prioritized coordinates of levels 2..k
+            are pulled back toward the task values, ``zbar_i += dt * zbar_leak *
+            (x_i - zbar_i)`` each tick (0, the default, is the paper's eq. (31)).
+            Eq. (31) is path dependent: after disturbances that move a higher
+            level, ``zbar_i - x_i`` shifts and the controller then holds
+            ``zbar_i``, not ``x_i``, on the command (the soak benchmark measures
+            17 mm after an hour of pushes). A small leak (e.g. 0.01-0.1 1/s, well
+            below the PASF's ``rho`` and the gains) bounds that drift at the cost
+            of a slow coupling between levels.
         backend: ``"numba"`` (compiled kernels, :mod:`papc._kernel`), ``"numpy"``
             or ``"auto"`` (numba when installed). Both give the same torques; the
             first numba tick of a fresh install compiles (a few seconds, then
@@ -372,6 +381,7 @@ class Controller:
         damping: float = 0.0,
         torque_limit: object = None,
         backend: str = "auto",
+        zbar_leak: float = 0.0,
     ) -> None:
         if not robot.is_fixed_base:
             raise ModelError(
@@ -409,6 +419,12 @@ class Controller:
             slice(int(offs[i]), int(offs[i + 1])) for i in range(len(dims))
         )
         self.damping = positive(damping, "damping", allow_zero=True)
+        self.zbar_leak = positive(zbar_leak, "zbar_leak", allow_zero=True)
+        self._leak_dt = self.zbar_leak * self.dt if len(dims) > 1 else 0.0
+        if self._leak_dt > 1.0:
+            raise ParameterError(
+                f"zbar_leak: expected zbar_leak * dt <= 1, got {self._leak_dt:.3g}"
+            )
         self.separation_start = (
             None if separation_start is None else float(separation_start)
         )
@@ -702,6 +718,8 @@ class Controller:
             self._rank_def[:] = False
         else:
             self._numpy_projection(J, Jd, v, X, t)
+        if self._leak_dt and self._started:
+            self._apply_leak()
         if not self._started:
             self._started = True
             if self._ns_qref is None and isinstance(self.null_space, Posture):
@@ -873,6 +891,8 @@ class Controller:
                 self._rank_def[:] = False
         else:
             self._numpy_projection(J, Jd, v, X, t)
+        if self._leak_dt and self._started:
+            self._apply_leak()
         if not self._started:
             self._started = True
             if self._ns_qref is None and isinstance(self.null_space, Posture):
@@ -997,6 +1017,12 @@ class Controller:
         self._fast = fk
         # the split parts are the NumPy path's buffers too
         self._zp, self._zp_dot, self._za, self._za_dot = fk.parts
+
+    def _apply_leak(self) -> None:
+        """Pull ``zbar`` of levels 2..k toward the task values (``zbar_leak``)."""
+        a = self.slices[1].start
+        zb = self._zbar[a:]
+        zb += self._leak_dt * (self._x[a:] - zb)
 
     def _numpy_projection(self, J, Jd, v, X, t) -> None:
         """The NumPy path of the projection and of eq. (31).

@@ -379,3 +379,56 @@ def test_backends_agree_on_every_task_type(baxter):
         ra, rb = a.step(q, v, 0.01 * i), b.step(q, v, 0.01 * i)
         assert np.abs(ra.x - rb.x).max() <= 1e-10
         assert np.abs(ra.tau - rb.tau).max() <= 1e-8 * max(1.0, np.abs(ra.tau).max())
+
+
+def test_zbar_leak_bounds_the_path_dependence(dual_xyz):
+    """Eq. (31) is path dependent: a push that moves level 1 shifts zbar_2 - x_2.
+    With zbar_leak the shift decays (time constant 1 / zbar_leak)."""
+    from papc import experiment
+
+    out = {}
+    for leak in (0.0, 2.0):
+        setup = experiment.build("proposed", dt=1e-3, t0=-4.0, t1=4.0, push=False)
+        lv = setup.controller.levels
+        l1 = Level(
+            papc.RelativePosition("upper_tip", "lower_tip"),
+            gains=lv[0].gains,
+            command=[0, 0, 0],
+        )
+        l2 = Level(
+            papc.FramePosition("upper_tip"),
+            periodic=lv[1].periodic,
+            aperiodic=lv[1].aperiodic,
+            period=3.0,
+            rho=0.01,
+            periodic_command=experiment.periodic_command(),
+        )
+        ctrl = Controller(
+            setup.robot, [l1, l2], 1e-3, separation_start=0.0, zbar_leak=leak
+        )
+        push = papc.Push("upper_tip", [3.0, 3.0, 0.0], 0.5, 1.5, ramp=0.2)
+        sim = papc.Simulator(
+            setup.robot, ctrl, disturbances=[*setup.simulator.disturbances, push]
+        )
+        log = sim.run(setup.q0, setup.v0, -4.0, 4.0, progress=False)
+        shift = np.abs(log.zbar[:, 3:5] - log.x[:, 3:5]).max(axis=1)
+        at = lambda t: shift[np.searchsorted(log.t, t)]  # noqa: E731
+        out[leak] = (at(0.4), at(2.5), at(3.99))
+    calm0, after0, end0 = out[0.0]
+    calm1, after1, end1 = out[2.0]
+    assert calm0 < 1e-12 and calm1 < 1e-12  # no shift before the push
+    # without the leak the shift stays for good once the push is over...
+    assert after0 > 1e-5 and abs(end0 - after0) < 1e-3 * after0
+    # ...with it, it decays like exp(-zbar_leak t): e^-3 over the last 1.5 s
+    assert after1 > 1e-5 and end1 < 0.1 * after1
+
+
+def test_zbar_leak_errors(dual_xyz):
+    with pytest.raises(
+        ParameterError, match="zbar_leak: expected a finite number >= 0"
+    ):
+        Controller(dual_xyz, dual_levels(), 1e-3, zbar_leak=-1.0)
+    with pytest.raises(
+        ParameterError, match=r"zbar_leak: expected zbar_leak \* dt <= 1"
+    ):
+        Controller(dual_xyz, dual_levels(), 1e-3, zbar_leak=2000.0)
