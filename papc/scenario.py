@@ -85,7 +85,13 @@ _ROBOT_KEYS = (
     "package_dirs",
 )
 _SIM_KEYS = ("dt", "t0", "t1", "integrator", "record_every")
-_CONTROLLER_KEYS = ("separation_start", "damping", "torque_limit", "null_space")
+_CONTROLLER_KEYS = (
+    "separation_start",
+    "damping",
+    "torque_limit",
+    "null_space",
+    "zbar_leak",
+)
 _NULL_SPACE_KEYS = {
     "posture": ("type", "kp", "kv", "q_ref"),
     "damping": ("type", "kv"),
@@ -1175,6 +1181,9 @@ class _Builder:
             )
         kw["damping"] = ctx.number(
             tab.get("damping", 0.0), "controller.damping", minimum=0
+        )
+        kw["zbar_leak"] = ctx.number(
+            tab.get("zbar_leak", 0.0), "controller.zbar_leak", minimum=0
         )
         lim = tab.get("torque_limit", False)
         path = "controller.torque_limit"

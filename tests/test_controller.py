@@ -412,8 +412,7 @@ def test_zbar_leak_bounds_the_path_dependence(dual_xyz):
         )
         log = sim.run(setup.q0, setup.v0, -4.0, 4.0, progress=False)
         shift = np.abs(log.zbar[:, 3:5] - log.x[:, 3:5]).max(axis=1)
-        at = lambda t: shift[np.searchsorted(log.t, t)]  # noqa: E731
-        out[leak] = (at(0.4), at(2.5), at(3.99))
+        out[leak] = tuple(shift[np.searchsorted(log.t, t)] for t in (0.4, 2.5, 3.99))
     calm0, after0, end0 = out[0.0]
     calm1, after1, end1 = out[2.0]
     assert calm0 < 1e-12 and calm1 < 1e-12  # no shift before the push
