@@ -39,6 +39,7 @@ It asserts nothing; the exit status is 1 if a NaN appeared.
 from __future__ import annotations
 
 import argparse
+import gc
 import itertools
 import json
 import math
@@ -112,7 +113,9 @@ def chunk_figures(log) -> dict:
     zbar = np.asarray(log.zbar)[:, LEVEL2]
     amp = 0.5 * (per.max(axis=0) - per.min(axis=0))
     return {
-        "t": [float(log.t[0]), float(log.t_end)],
+        # new float objects: keeping the log's own would pin them in tracemalloc's
+        # growth figures as if papc.sim leaked them
+        "t": [float(log.t[0]), float(np.float64(log.t_end))],
         "finite": bool(
             all(
                 np.all(np.isfinite(np.asarray(getattr(log, k))))
@@ -202,6 +205,7 @@ def soak(
             if i == 1:  # after the first whole chunk (the first is the start-up)
                 rss_first, peak_first = rss_mb(), peak_rss_mb()
                 # a snapshot costs memory: RSS figures are taken before it
+                gc.collect()
                 snap_first = tracemalloc.take_snapshot() if trace else None
             if not quiet:
                 print(
@@ -221,6 +225,7 @@ def soak(
                 tracemalloc.Filter(False, __file__),
                 tracemalloc.Filter(False, tracemalloc.__file__),
             ]
+            gc.collect()
             snap_end = tracemalloc.take_snapshot().filter_traces(keep)
             diff = snap_end.compare_to(snap_first.filter_traces(keep), "lineno")
             growth_kb = sum(d.size_diff for d in diff) / 1024

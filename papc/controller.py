@@ -754,7 +754,8 @@ class Controller:
                     zad[sl] = ap[d:]
         # null-space term and torque:
         # qdd = Gamma^+ (zdd - dGamma v) + N a ; tau = M qdd + h
-        use_null = self.m < self.n
+        # N_{k+1} is nonzero when the levels leave degrees of freedom, or lost rank
+        use_null = self.m < self.n or bool(self._rank_def.any())
         a_null = self._a_null
         if use_null:
             np.multiply(self._ns_kv, v, out=a_null)
@@ -929,7 +930,7 @@ class Controller:
             self._Gdv,
             self._N,
             fk.ns,
-            self.m < self.n,
+            self.m < self.n or bool(self._rank_def.any()),
             q,
             v,
             robot.M,
@@ -1183,7 +1184,7 @@ class Controller:
             lost = diag.rank_deficient
             if lost and not self._rank_lost[i]:
                 warnings.warn(
-                    f"t = {t:.4f} s: level {i} ({self.levels[i].name}) lost rank: "
+                    f"t = {t:.4f} s: level {i + 1} ({self.levels[i].name}) lost rank: "
                     f"rank {diag.rank} < {diag.dim}, smallest singular value "
                     f"{diag.sigma_min:.3g}; its pseudo-inverse is truncated"
                     + (" and damped" if diag.damped else ""),

@@ -982,9 +982,16 @@ class Simulator:
             self._substeps = 1
         else:
             if getattr(controller, "robot", robot) is not robot:
+                other = controller.robot.name
+                which = (
+                    f"another Robot object named {other!r} (load the robot once and "
+                    "give the same object to both)"
+                    if other == robot.name
+                    else f"one of {other}"
+                )
                 raise ParameterError(
-                    f"controller: expected a controller of {robot.name}, got one of "
-                    f"{controller.robot.name}"
+                    f"controller: expected a controller of this {robot.name}, "
+                    f"got {which}"
                 )
             self.controller = controller
             cdt = float(controller.dt)

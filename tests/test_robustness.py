@@ -152,12 +152,16 @@ def test_testbed_singular_arm_flagged_and_bounded(testbed, backend, sign):
             assert res.rank_deficient
             assert np.all(np.isfinite(res.tau)) and np.all(np.isfinite(res.qdd))
             worst = max(worst, float(np.abs(res.tau).max()))
-            # the controller's torque is M (Gamma^+ (zdd - dGamma v)) + h with the
-            # truncated projection of priority.project (independent recomputation)
+            # the controller's torque is M (Gamma^+ (zdd - dGamma v) + N_{k+1} a) + h
+            # with the truncated projection of priority.project (independent
+            # recomputation); the lost direction is left to the null-space term,
+            # joint damping a = -v by default
             Js, Jds = stacked(ctrl, q, v)
             proj = priority.project(Js, Jds, warn=False)
             assert proj.diagnostics[lost].rank == 2
             qdd = proj.Gamma_pinv @ (res.zdd_ref - proj.Gamma_dot @ v)
+            qdd += proj.N[-1] @ (-v)
+            assert np.abs(proj.N[-1]).max() > 0.1  # one direction is free
             np.testing.assert_allclose(res.qdd, qdd, rtol=1e-9, atol=1e-9)
             # on the retained directions (6a) holds: Jbar Jbar^+ is a rank-2
             # orthogonal projector, not I
