@@ -1,1 +1,1 @@
-"""Bundled robot models (URDF files); see each folder\x27s README."""
+"""Bundled robot models (URDF files); see the README in each folder."""
