@@ -140,3 +140,25 @@ def names(value: Sequence[str] | str, name: str) -> tuple[str, ...]:
         if not isinstance(item, str):
             raise ParameterError(f"{name}: expected names (str), got {item!r}")
     return out
+
+
+def warn_user(message: str, category: type[Warning]) -> None:
+    """Emit a warning attributed to the first caller outside papc.
+
+    Warnings raised deep in a tick (rank loss, saturation) then point at the
+    user's line, whichever entry point (``step``, ``compute``, a simulator) led
+    there.
+    """
+    import os
+    import sys
+    import warnings
+
+    pkg = os.path.dirname(os.path.abspath(__file__))
+    level = 2  # stacklevel 2 is the caller of this function
+    frame = sys._getframe(1)
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(
+        pkg
+    ):
+        frame = frame.f_back
+        level += 1
+    warnings.warn(message, category, stacklevel=level)

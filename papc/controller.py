@@ -34,7 +34,6 @@ the separated law starts, with no jump in torque beyond what the commands imply.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -42,7 +41,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import _kernel, priority
-from ._checks import as_vector, gain_vector, positive
+from ._checks import as_vector, gain_vector, positive, warn_user
 from .commands import Command, Constant, as_command
 from .exceptions import (
     ModelError,
@@ -814,20 +813,7 @@ class Controller:
         self._tau_raw[:] = tau
         saturated = False
         if self.torque_limit is not None:
-            lim = self.torque_limit
-            over = np.abs(tau) > lim
-            if over.any():
-                saturated = True
-                np.clip(tau, -lim, lim, out=tau)
-                self.saturation_count += 1
-                if not self._saturation_warned:
-                    names = [robot.joint_names[j] for j in np.flatnonzero(over)]
-                    warnings.warn(
-                        f"t = {t:.4f} s: torque saturated on joints {names}",
-                        SaturationWarning,
-                        stacklevel=3,
-                    )
-                    self._saturation_warned = True
+            saturated = self._saturate(tau, t)
         self.ticks += 1
         self._saturated = saturated
         self._active = active
@@ -958,10 +944,8 @@ class Controller:
         self.saturation_count += 1
         if not self._saturation_warned:
             names = [self.robot.joint_names[j] for j in np.flatnonzero(over)]
-            warnings.warn(
-                f"t = {t:.4f} s: torque saturated on joints {names}",
-                SaturationWarning,
-                stacklevel=4,
+            warn_user(
+                f"t = {t:.4f} s: torque saturated on joints {names}", SaturationWarning
             )
             self._saturation_warned = True
         return True
@@ -1183,12 +1167,11 @@ class Controller:
         for i, diag in enumerate(proj.diagnostics):
             lost = diag.rank_deficient
             if lost and not self._rank_lost[i]:
-                warnings.warn(
+                warn_user(
                     f"t = {t:.4f} s: level {i + 1} ({self.levels[i].name}) lost rank: "
                     f"rank {diag.rank} < {diag.dim}, smallest singular value "
                     f"{diag.sigma_min:.3g}; its pseudo-inverse is truncated"
                     + (" and damped" if diag.damped else ""),
                     RankLossWarning,
-                    stacklevel=4,
                 )
             self._rank_lost[i] = lost
