@@ -87,6 +87,7 @@ def project_and_integrate(
     zbar,
     Gamma,
     Gp,
+    Gp0,
     Gdv,
     N,
     zbar_dot,
@@ -132,6 +133,8 @@ def project_and_integrate(
         hi = hi_ev + lam2
         if not (s_lo > tau and lo > 0.0 and hi <= cond2_max * lo):
             return False
+        if not (lo_ev > 0.0 and hi_ev <= cond2_max * lo_ev):  # P0 comes from A
+            return False
         rhs = np.empty((m, 2 * n))
         rhs[:, :n] = Jb
         rhs[:, n:] = dJb
@@ -151,13 +154,15 @@ def project_and_integrate(
             P = P0
         Gamma[a:b] = Jb
         Gp[:, a:b] = P
+        Gp0[:, a:b] = P0
         Gdv[a:b] = dJb @ v
         Nc = Nc - P0 @ Jb
         dN = dN - (dP0 @ Jb + P0 @ dJb)
     N[:, :] = Nc
     zbar_dot[:] = Gamma @ v
-    # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+
-    C = J @ Gp
+    # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+ (the exact
+    # pseudo-inverses: with damping, Gp differs from them)
+    C = J @ Gp0
     if not started:
         zbar[:] = X
     else:

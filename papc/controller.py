@@ -132,7 +132,8 @@ class Level:
 
     Raises:
         ParameterError: If the level mixes conventional and separated arguments,
-            lacks gains, or has an invalid period or rho.
+            lacks gains, has an invalid period or rho, or a non-bool
+            ``feedforward``.
         TaskStackError: If there is no task or a task appears twice.
     """
 
@@ -216,6 +217,11 @@ class Level:
                 f"'zero', got {pasf_start!r}"
             )
         self.pasf_start = pasf_start
+        if not isinstance(feedforward, (bool, np.bool_)):
+            raise ParameterError(
+                f"level {self.name!r}: feedforward: expected True or False, got "
+                f"{feedforward!r}"
+            )
         self.feedforward = bool(feedforward)
 
     @property
@@ -366,7 +372,11 @@ class Controller:
         TaskStackError: If the dimensions add up to more than ``robot.nv``, there is
             no level, or a task appears in two levels.
         ParameterError: If ``dt`` is not positive and finite or larger than a
-            period, or a gain, command or limit is invalid.
+            period, or a gain, command, limit or option is invalid.
+        ShapeError: If a gain, command, ``q_ref`` or limit has the wrong size.
+        NonFiniteError: If a gain, command, ``q_ref`` or limit is NaN or infinite.
+        FrameNotFound: If a task names a frame the robot does not have.
+        JointNotFound: If a task names a joint the robot does not have.
     """
 
     def __init__(
@@ -423,6 +433,14 @@ class Controller:
         if self._leak_dt > 1.0:
             raise ParameterError(
                 f"zbar_leak: expected zbar_leak * dt <= 1, got {self._leak_dt:.3g}"
+            )
+        if separation_start is not None and (
+            isinstance(separation_start, bool)
+            or not isinstance(separation_start, (int, float, np.floating, np.integer))
+        ):
+            raise ParameterError(
+                "separation_start: expected a time [s] or None, got "
+                f"{separation_start!r}"
             )
         self.separation_start = (
             None if separation_start is None else float(separation_start)
@@ -504,6 +522,7 @@ class Controller:
                 f"null_space: expected JointDamping or Posture, got {type(ns).__name__}"
             )
         self.null_space = ns
+        self._qref_given = self._ns_qref is not None
         # torque limits
         if torque_limit is None or torque_limit is False:
             self.torque_limit = None
@@ -535,6 +554,7 @@ class Controller:
         self._C_prev = np.zeros((m, m))
         self._Gamma = np.zeros((m, n))
         self._Gp = np.zeros((n, m))
+        self._Gp0 = np.zeros((n, m))  # exact pseudo-inverses (differ when damped)
         self._Gdv = np.zeros(m)
         self._N = np.zeros((n, n))
         self._smin = np.zeros(k)
@@ -590,8 +610,20 @@ class Controller:
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
-        """Restart the integral of eq. (31), the PASFs and the episode warnings."""
+        """Restart the integral of eq. (31), the PASFs and the episode warnings.
+
+        A :class:`Posture` without ``q_ref`` takes its reference from the next
+        tick again; the last tick's flags (saturation, rank loss) are cleared.
+        """
         self._started = False
+        if not self._qref_given:
+            self._ns_qref = None
+        if getattr(self, "_fast", None) is not None and not self._qref_given:
+            self._fast.ns[2] = 0.0
+        self._proj = None
+        self._rank_def[:] = False
+        self._saturated = False
+        self._active = False
         self._x_prev[:] = 0.0
         self._zbar[:] = 0.0
         self._C_prev[:] = 0.0
@@ -704,6 +736,7 @@ class Controller:
                 self._zbar,
                 self._Gamma,
                 self._Gp,
+                self._Gp0,
                 self._Gdv,
                 self._N,
                 self._zbar_dot,
@@ -865,6 +898,7 @@ class Controller:
             zbar,
             self._Gamma,
             self._Gp,
+            self._Gp0,
             self._Gdv,
             self._N,
             zbar_dot,
@@ -1023,13 +1057,14 @@ class Controller:
             self._rank_def[i] = d.rank_deficient
         self._Gamma[:] = proj.Gamma
         self._Gp[:] = proj.Gamma_pinv
+        self._Gp0[:] = proj.Gamma_pinv_exact
         np.dot(proj.Gamma_dot, v, out=self._Gdv)
         self._N[:] = proj.N[-1]
         for i, d in enumerate(proj.diagnostics):
             self._smin[i] = d.sigma_min
             self._smax[i] = d.sigma_max
         np.dot(self._Gamma, v, out=self._zbar_dot)
-        C = J @ self._Gp
+        C = J @ self._Gp0  # eq. (31) couples through the exact pseudo-inverses
         zbar = self._zbar
         if not self._started:
             zbar[:] = X

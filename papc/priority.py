@@ -193,6 +193,10 @@ class Projection:
         N_dot: :math:`dN_i/dt` [1/s], ``k + 1`` arrays (the first is zero), or None.
         Gamma_dot: :math:`d\Gamma/dt`, or None.
         Gamma_pinv_dot: :math:`d\Gamma^+/dt`, or None.
+        Gamma_pinv_exact: With damping, the exact (truncated, undamped)
+            pseudo-inverses that build the projectors ``N``, stacked like
+            ``Gamma_pinv``; without damping the same array as ``Gamma_pinv``.
+            Eq. (31) couples the levels through these.
     """
 
     Jbar: tuple[np.ndarray, ...]
@@ -206,6 +210,7 @@ class Projection:
     N_dot: tuple[np.ndarray, ...] | None = None
     Gamma_dot: np.ndarray | None = None
     Gamma_pinv_dot: np.ndarray | None = None
+    Gamma_pinv_exact: np.ndarray | None = None
 
     @property
     def k(self) -> int:
@@ -450,6 +455,7 @@ def _recursion(
 
     Gamma = np.empty((m_total, n))
     Gamma_pinv = np.empty((n, m_total))
+    Gamma_pinv_exact = np.empty((n, m_total)) if damped else Gamma_pinv
     Gamma_dot = np.empty((m_total, n)) if with_dots else None
     Gamma_pinv_dot = np.empty((n, m_total)) if with_dots else None
 
@@ -493,7 +499,14 @@ def _recursion(
         solver = "svd"
         P = None
         P0 = dP0 = None  # exact (undamped) pseudo-inverse: it builds N_{i+1}
-        if s_min > tau and lo > 0.0 and hi <= cond2_max * lo:
+        # the undamped A must be well conditioned too: P0 (and so N) comes from it
+        if (
+            s_min > tau
+            and lo > 0.0
+            and hi <= cond2_max * lo
+            and ev_lo > 0.0
+            and ev_hi <= cond2_max * ev_lo
+        ):
             # Fast path (5): Cholesky of A (and of B = A + lam^2 I when damped),
             # one solve for [Jbar dJbar].
             rhs = np.hstack((Jb, dJb)) if with_dots else Jb
@@ -557,6 +570,8 @@ def _recursion(
                 if with_dots:
                     dP = dP0
         Gamma_pinv[:, rows] = P
+        if damped:
+            Gamma_pinv_exact[:, rows] = P0
         if with_dots:
             Gamma_pinv_dot[:, rows] = dP
 
@@ -596,6 +611,7 @@ def _recursion(
         N_dot=tuple(dNs) if with_dots else None,
         Gamma_dot=Gamma_dot,
         Gamma_pinv_dot=Gamma_pinv_dot,
+        Gamma_pinv_exact=Gamma_pinv_exact,
     )
 
 

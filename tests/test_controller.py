@@ -431,3 +431,59 @@ def test_zbar_leak_errors(dual_xyz):
         ParameterError, match=r"zbar_leak: expected zbar_leak \* dt <= 1"
     ):
         Controller(dual_xyz, dual_levels(), 1e-3, zbar_leak=2000.0)
+
+
+@pytest.mark.parametrize("damping", [0.0, 0.05])
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_eq31_integrates_eq32(panda, damping, backend):
+    """d zbar / dt = Gamma v (32) along a motion, damped or not (eq. (31) couples
+    the levels through the exact pseudo-inverses)."""
+    ctrl = Controller(panda, panda_levels(), 1e-4, damping=damping, backend=backend)
+    q0 = panda.random_configuration(seed=5)
+    v = 0.3 * np.random.default_rng(5).normal(size=7)
+    dt = 1e-4
+    prev = None
+    worst = 0.0
+    for i in range(400):
+        q = q0 + v * i * dt
+        res = ctrl.step(q, v, i * dt)
+        if prev is not None:
+            rate = (res.zbar - prev.zbar) / dt
+            mid = 0.5 * (res.zbar_dot + prev.zbar_dot)
+            worst = max(worst, np.abs(rate - mid).max())
+        prev = res
+    assert worst <= 1e-6 * max(1.0, np.abs(prev.zbar_dot).max())
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_reset_takes_a_new_posture_reference(panda, backend):
+    def make():
+        return Controller(
+            panda,
+            [
+                Level(
+                    papc.FramePosition("panda_hand"),
+                    gains=Gains(100, 20),
+                    command=[0.4, 0, 0.5],
+                )
+            ],
+            1e-3,
+            null_space=Posture(kp=10.0, kv=2.0),
+            backend=backend,
+        )
+
+    qa, _ = random_state(panda, 1)
+    qb, vb = random_state(panda, 2)
+    ctrl = make()
+    ctrl.step(qa, np.zeros(7), 0.0)
+    ctrl.reset()
+    again = ctrl.step(qb, vb, 0.0).tau
+    fresh = make().step(qb, vb, 0.0).tau
+    assert np.abs(again - fresh).max() <= 1e-12 * max(1.0, np.abs(fresh).max())
+
+
+def test_option_type_errors(dual_xyz):
+    with pytest.raises(ParameterError, match="separation_start: expected a time"):
+        Controller(dual_xyz, dual_levels(), 1e-3, separation_start="a")
+    with pytest.raises(ParameterError, match="feedforward: expected True or False"):
+        Level(papc.FramePosition("upper_tip"), gains=Gains(1, 1), feedforward="no")
