@@ -364,7 +364,7 @@ class Controller:
             of a slow coupling between levels.
         backend: ``"numba"`` (compiled kernels, :mod:`papc._kernel`), ``"numpy"``
             or ``"auto"`` (numba when installed). Both give the same torques; the
-            first numba tick of a fresh install compiles (a few seconds, then
+            first numba tick of a fresh install compiles (15-30 s once, then
             cached on disk).
 
     Raises:
