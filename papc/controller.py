@@ -30,6 +30,11 @@ levels run the conventional law (periodic gains on the whole ``zbar_i`` toward t
 sum of both commands) until ``t_s``; their PASF starts one period earlier in
 ``"passthrough"`` mode so that its delay line holds one period of the signal when
 the separated law starts, with no jump in torque beyond what the commands imply.
+Start the run at least one period before ``separation_start`` (the paper starts at
+-12 s for a 3 s period): a PASF that starts later is still passing its input
+through when the separated law begins, so the split only appears once its first
+period is over. A nonzero aperiodic command at ``separation_start`` switches from
+the periodic to the aperiodic gains, a torque step of ``(Kap - Kpp) za_cmd``.
 """
 
 from __future__ import annotations

@@ -487,3 +487,46 @@ def test_option_type_errors(dual_xyz):
         Controller(dual_xyz, dual_levels(), 1e-3, separation_start="a")
     with pytest.raises(ParameterError, match="feedforward: expected True or False"):
         Level(papc.FramePosition("upper_tip"), gains=Gains(1, 1), feedforward="no")
+
+
+def test_backends_agree_while_filtering(panda):
+    """The compiled split (PASF indices, start-up, aperiodic command, posture in
+    the null space) against the NumPy path, well past the passthrough period."""
+
+    def levels():
+        return [
+            Level(
+                papc.FramePosition("panda_hand"),
+                gains=Gains(400.0, 40.0),
+                command=[0.4, 0.1, 0.5],
+            ),
+            Level(
+                papc.FrameOrientation("panda_hand", reference=_R_REF),
+                periodic=Gains([100.0, 90.0, 80.0], [20.0, 19.0, 18.0]),
+                aperiodic=Gains([25.0, 20.0, 15.0], [10.0, 9.0, 8.0]),
+                period=0.0525,  # 52.5 ticks: a fractional delay
+                rho=2.0,
+                periodic_command=papc.commands.Sinusoid([0.2, 0.1, 0.0], period=0.0525),
+                aperiodic_command=papc.commands.Sinusoid(
+                    [0.05, 0.0, 0.02], period=0.37
+                ),
+            ),
+        ]
+
+    kw = dict(null_space=Posture(kp=10.0, kv=3.0), separation_start=0.1)
+    a = Controller(panda, levels(), 1e-3, backend="numpy", **kw)
+    b = Controller(panda, levels(), 1e-3, backend="numba", **kw)
+    assert a.pasf(1).is_fractional
+    q0, _ = random_state(panda, 7)
+    rng = np.random.default_rng(7)
+    split_seen = False
+    for i in range(400):  # 0.4 s: start-up, separation at 0.1 s, ~6 periods after
+        q = q0 + 0.05 * np.sin(0.02 * i + np.arange(7))
+        v = rng.normal(size=7)
+        ra, rb = a.step(q, v, i * 1e-3), b.step(q, v, i * 1e-3)
+        assert ra.separation_active == rb.separation_active
+        for name in ("tau", "zbar", "periodic", "aperiodic", "zdd_ref"):
+            x, y = getattr(ra, name), getattr(rb, name)
+            assert np.abs(x - y).max() <= 1e-9 * max(1.0, np.abs(x).max()), name
+        split_seen |= bool(np.abs(ra.aperiodic[3:]).max() > 1e-3)
+    assert split_seen  # the filter really split, with its own command
