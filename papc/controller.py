@@ -607,6 +607,7 @@ class Controller:
         self._proj = None
         self._rank_lost = [False] * k
         self._rank_def = np.zeros(k, dtype=bool)
+        self._commands_ready = False
         self._saturation_warned = False
         self._saturated = False
         self._active = False
@@ -676,9 +677,16 @@ class Controller:
         t = float(t)
         if not np.isfinite(t):
             raise NonFiniteError(f"t: expected a finite time, got {t}")
-        for cmd, _, _ in self._varying_cmds:
-            cmd.evaluate(t)  # the checked path: shapes and finite values
-        return self._tick(q, v, t)
+        for cmd, buf, sl in self._varying_cmds:
+            s = cmd.evaluate(t)  # the checked path: shapes and finite values
+            buf[0, sl] = s.value
+            buf[1, sl] = s.velocity
+            buf[2, sl] = s.acceleration
+        self._commands_ready = True  # the tick below does not evaluate them again
+        try:
+            return self._tick(q, v, t)
+        finally:
+            self._commands_ready = False
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The tick without input checks and without a result object: torques only.
@@ -764,8 +772,9 @@ class Controller:
         zbar, zbar_dot = self._zbar, self._zbar_dot
         # commands
         pc, ac = self._pc, self._ac
-        for cmd, buf, sl in self._varying_cmds:
-            cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
+        if not self._commands_ready:
+            for cmd, buf, sl in self._varying_cmds:
+                cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
         # PASF split (35b)
         active = self.separation_start is None or t >= self.separation_start
         zp, za, zpd, zad = self._zp, self._za, self._zp_dot, self._za_dot
@@ -925,8 +934,9 @@ class Controller:
                 self._ns_qref = q.copy()
             if self._ns_qref is not None:
                 fk.ns[2] = self._ns_qref
-        for cmd, buf, sl in self._varying_cmds:
-            cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
+        if not self._commands_ready:
+            for cmd, buf, sl in self._varying_cmds:
+                cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
         active = self.separation_start is None or t >= self.separation_start
         if fk.sep:
             _kernel.pack_xi(zbar, zbar_dot, fk.rows, fk.dst_val, fk.dst_dot, fk.xi_all)

@@ -530,3 +530,22 @@ def test_backends_agree_while_filtering(panda):
             assert np.abs(x - y).max() <= 1e-9 * max(1.0, np.abs(x).max()), name
         split_seen |= bool(np.abs(ra.aperiodic[3:]).max() > 1e-3)
     assert split_seen  # the filter really split, with its own command
+
+
+def test_step_evaluates_a_callable_command_once_per_value(dual_xyz):
+    calls = []
+
+    def command(t):
+        calls.append(t)
+        return [0.0, 0.3, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+
+    lv = dual_levels()
+    lv[1] = Level(
+        papc.FramePosition("upper_tip"), gains=Gains(100, 20), command=command
+    )
+    ctrl = Controller(dual_xyz, lv, 1e-3)
+    q, v = random_state(dual_xyz, 0)
+    ctrl.step(q, v, 0.0)
+    assert len(calls) == 1  # checked once, not evaluated again by the tick
+    ctrl.compute(q, v, 0.001)
+    assert len(calls) == 2
