@@ -154,12 +154,14 @@ def soak(
     push_every: float | None,
     trace: bool,
     quiet: bool = False,
+    zbar_leak: float = 0.0,
 ) -> dict:
     """Run the soak and return the report (a JSON-ready dict)."""
     t0 = PAPER.t0
     t_end = hours * 3600.0
     setup = build("proposed", dt=dt, t0=t0, t1=t_end, push=False, record_every=1)
     robot, ctrl = setup.robot, setup.controller
+    ctrl.zbar_leak = zbar_leak
     ball = setup.simulator.disturbances[0]
     q, v = setup.q0.copy(), setup.v0.copy()
     if trace:
@@ -326,6 +328,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--no-tracemalloc", action="store_true", help="do not trace allocations"
     )
+    p.add_argument(
+        "--zbar-leak", type=float, default=0.0, help="Controller.zbar_leak [1/s]"
+    )
     p.add_argument("--out", default="soak.json", help="JSON report file")
     p.add_argument("--quiet", action="store_true", help="no per-chunk lines")
     args = p.parse_args(argv)
@@ -339,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         args.push_every,
         not args.no_tracemalloc,
         quiet=args.quiet,
+        zbar_leak=args.zbar_leak,
     )
     with open(args.out, "w") as fh:
         json.dump(report, fh, indent=2)

@@ -433,12 +433,9 @@ class Controller:
             slice(int(offs[i]), int(offs[i + 1])) for i in range(len(dims))
         )
         self.damping = positive(damping, "damping", allow_zero=True)
-        self.zbar_leak = positive(zbar_leak, "zbar_leak", allow_zero=True)
-        self._leak_dt = self.zbar_leak * self.dt if len(dims) > 1 else 0.0
-        if self._leak_dt > 1.0:
-            raise ParameterError(
-                f"zbar_leak: expected zbar_leak * dt <= 1, got {self._leak_dt:.3g}"
-            )
+        self._zbar_leak = 0.0
+        self._leak_dt = 0.0
+        self.zbar_leak = zbar_leak
         if separation_start is not None and (
             isinstance(separation_start, bool)
             or not isinstance(separation_start, (int, float, np.floating, np.integer))
@@ -1051,6 +1048,29 @@ class Controller:
         self._fast = fk
         # the split parts are the NumPy path's buffers too
         self._zp, self._zp_dot, self._za, self._za_dot = fk.parts
+
+    @property
+    def zbar_leak(self) -> float:
+        """Rate [1/s] pulling ``zbar`` of levels 2..k toward the task values.
+
+        Settable at run time; see the constructor's ``zbar_leak``.
+
+        Raises:
+            ParameterError: On assignment of a negative or non-finite rate, or one
+                with ``zbar_leak * dt > 1``.
+        """
+        return self._zbar_leak
+
+    @zbar_leak.setter
+    def zbar_leak(self, rate: float) -> None:
+        rate = positive(rate, "zbar_leak", allow_zero=True)
+        leak_dt = rate * self.dt if len(self.levels) > 1 else 0.0
+        if leak_dt > 1.0:
+            raise ParameterError(
+                f"zbar_leak: expected zbar_leak * dt <= 1, got {leak_dt:.3g}"
+            )
+        self._zbar_leak = rate
+        self._leak_dt = leak_dt
 
     def _apply_leak(self) -> None:
         """Pull ``zbar`` of levels 2..k toward the task values (``zbar_leak``)."""

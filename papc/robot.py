@@ -376,6 +376,8 @@ class Robot:
         il = np.tril_indices(self.nv, -1)
         self._il = np.ravel_multi_index(il, (self.nv, self.nv))
         self._iu = np.ravel_multi_index(il[::-1], (self.nv, self.nv))
+        self._q_buf = np.zeros(self.nq)
+        self._v_buf = np.zeros(self.nv)
         self.updates = 0
         self._jac_cache: dict[int, np.ndarray] = {}
         self._jacdot_cache: dict[int, np.ndarray] = {}
@@ -554,8 +556,12 @@ class Robot:
     def update_unchecked(self, q: np.ndarray, v: np.ndarray) -> None:
         """:meth:`update` without input checks, for a hot loop that checked already."""
         model, data = self.model, self.data
-        self.q = q
-        self.v = v
+        # copies: the caller may reuse its arrays (a simulator's double buffer)
+        self.q = self._q_buf
+        self.v = self._v_buf
+        self.q[:] = q
+        self.v[:] = v
+        q, v = self.q, self.v
         self._jac_cache.clear()
         self._jacdot_cache.clear()
         if self._S is not None:
