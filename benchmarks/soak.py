@@ -262,6 +262,7 @@ def soak(
             "push_every_s": push_every,
             "tracemalloc": trace,
             "backend": ctrl.backend,
+            "zbar_leak": ctrl.zbar_leak,
         },
         "steps": steps,
         "wall_s": wall,
