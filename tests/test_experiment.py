@@ -131,6 +131,29 @@ def test_quick_summary_criteria_come_from_measurements(short_runs):
             assert set(task) >= {"task", "criterion", "measured", "realized"}
     assert summary["methods"]["proposed"]["tasks_evaluated"] == 9
     assert summary["methods"]["conventional"]["tasks_evaluated"] == 6
+    # the numbers are the logs' own, recomputed here independently
+    for method, log in short_runs.items():
+        d = summary["methods"][method]
+        cmd = log.periodic_command + log.aperiodic_command
+        w = (log.t >= 3.5) & (log.t < 3.6)
+        rms = np.sqrt(np.mean((log.x[w, 3] - cmd[w, 3]) ** 2))
+        assert d["rms_error"]["after"]["L2 x"] == pytest.approx(rms, rel=1e-12)
+        plateau = (log.t >= 1.7) & (log.t < 3.3)  # push + ramp + 0.5 s .. stop - ramp
+        before = (log.t >= -1.0) & (log.t < 1.0)
+        disp = np.mean(log.x[plateau, 4] - cmd[plateau, 4]) - np.mean(
+            log.x[before, 4] - cmd[before, 4]
+        )
+        assert d["compliance_m_per_N"]["y"] == pytest.approx(disp / 3.0, rel=1e-12)
+        ball = np.linalg.norm(log.forces["ball"], axis=1)
+        assert d["ball_force_N"]["steady"] == pytest.approx(
+            ball[before].mean(), rel=1e-12
+        )
+    # and each realized flag follows from its measured number and criterion
+    prop = {t["task"]: t for t in summary["methods"]["proposed"]["tasks"]}
+    ratio = prop["L2 upper x (aperiodic compliance)"]
+    assert ratio["realized"] == (ratio["measured"] >= 3.0)
+    sync = prop["L1 relative y (synchronisation)"]
+    assert sync["realized"] == (sync["measured"] < 1e-3)
 
 
 def test_summary_rejects_empty_windows(short_runs):
