@@ -549,3 +549,55 @@ def test_step_evaluates_a_callable_command_once_per_value(dual_xyz):
     assert len(calls) == 1  # checked once, not evaluated again by the tick
     ctrl.compute(q, v, 0.001)
     assert len(calls) == 2
+
+
+def test_before_separation_start_the_law_is_conventional(dual_xyz):
+    """Until separation_start the separated level runs the conventional law with
+    its periodic gains toward the sum of both commands."""
+    from papc.commands import Sinusoid
+
+    pcmd = Sinusoid([0.02, 0.01, 0.03], period=3.0, offset=[0.0, 0.3, 0.0])
+    acmd = Sinusoid([0.005, 0.0, 0.01], period=0.7)
+    kp, kv = [6400, 6400, 900], [480, 480, 100]
+    l1 = lambda: Level(  # noqa: E731
+        papc.RelativePosition("upper_tip", "lower_tip"),
+        gains=Gains(100, 20),
+        command=[0, 0, 0],
+    )
+    sep = Controller(
+        dual_xyz,
+        [
+            l1(),
+            Level(
+                papc.FramePosition("upper_tip"),
+                periodic=Gains(kp, kv),
+                aperiodic=Gains([900, 900, 400], [450, 450, 40]),
+                period=3.0,
+                rho=0.01,
+                periodic_command=pcmd,
+                aperiodic_command=acmd,
+            ),
+        ],
+        1e-3,
+        separation_start=10.0,
+    )
+    conv = Controller(
+        dual_xyz,
+        [
+            l1(),
+            Level(
+                papc.FramePosition("upper_tip"),
+                gains=Gains(kp, kv),
+                command=pcmd + acmd,
+            ),
+        ],
+        1e-3,
+    )
+    rng = np.random.default_rng(3)
+    q0, _ = random_state(dual_xyz, 3)
+    for i in range(200):
+        q = q0 + 0.01 * np.sin(0.05 * i + np.arange(6))
+        v = rng.normal(size=6)
+        a, b = sep.step(q, v, i * 1e-3), conv.step(q, v, i * 1e-3)
+        assert not a.separation_active
+        assert np.abs(a.tau - b.tau).max() <= 1e-9 * max(1.0, np.abs(b.tau).max())
