@@ -737,8 +737,9 @@ def profile_controller(
 
     Wrapped: ``robot.update_unchecked``, ``robot.frame_jacobian`` and
     ``robot.frame_jacobian_dot`` (counted inside the task fills), each
-    ``task.fill``, the kernels ``project_and_integrate`` and ``pd_torque`` (or
-    the NumPy projection), each varying command's ``evaluate_into``, each PASF's
+    ``task.fill`` (tasks filled in Python), the compiled kernels (task pass,
+    projection, PASF packing, split/PD/torque) or the NumPy projection, each
+    varying command's ``evaluate_into``, each PASF's
     ``step_into`` and ``robot.difference`` (posture). Blocks of ``block`` plain
     ticks alternate with blocks of wrapped ticks along the same trajectory, so
     that load from other processes hits both alike. "glue" is the plain tick's
@@ -770,9 +771,17 @@ def profile_controller(
     for cmd, _buf, _sl in getattr(ctrl, "_varying_cmds", ()):
         add(cmd, "evaluate_into", f"command {type(cmd).__name__}.evaluate_into")
     add(ctrl, "_numpy_projection", "numpy projection")
-    for name in ("project_and_integrate", "pd_torque"):
-        orig = getattr(_kernel, name)
-        mod.append((_kernel, name, orig, parts.wrap(f"kernel {name}", orig)))
+    from papc.tasks import _compiled
+
+    for module, name in (
+        (_compiled, "frame_jacobians"),
+        (_compiled, "fill_tasks"),
+        (_kernel, "project_and_integrate"),
+        (_kernel, "pack_xi"),
+        (_kernel, "split_pd_torque"),
+    ):
+        orig = getattr(module, name)
+        mod.append((module, name, orig, parts.wrap(f"kernel {name}", orig)))
 
     def install() -> None:
         for obj, attr, w in inst:

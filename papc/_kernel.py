@@ -10,7 +10,11 @@ NumPy call overhead than in arithmetic. These kernels do it in one compiled call
   False when a level is rank deficient or badly conditioned: the controller then
   takes the accurate NumPy/SVD path of :func:`papc.priority.project` for that
   tick, so rank loss is handled in one place.
-* :func:`pd_torque`: the PD law (29) and ``tau = M qdd + h``.
+* :func:`split_pd_torque`: the PASF split of the separated rows, the PD law
+  (29), the null-space term and ``tau = M qdd + h``.
+* :func:`pack_xi`, :func:`pasf_step`, :func:`sinusoid`, :func:`finish_update`:
+  the PASF input gather and step, sinusoid commands, and the mass-matrix finish of
+  :meth:`papc.robot.Robot.update`.
 
 numba compiles them on first use (a few seconds, cached on disk afterwards:
 ``cache=True``); :data:`HAVE_NUMBA` says whether numba is installed. Without it the
@@ -36,7 +40,15 @@ except ImportError:  # pragma: no cover
         return f
 
 
-__all__ = ["HAVE_NUMBA", "pd_torque", "project_and_integrate"]
+__all__ = [
+    "HAVE_NUMBA",
+    "finish_update",
+    "pack_xi",
+    "pasf_step",
+    "project_and_integrate",
+    "sinusoid",
+    "split_pd_torque",
+]
 
 
 @_jit
@@ -179,57 +191,6 @@ def project_and_integrate(
     C_prev[:, :] = C
     X_prev[:] = X
     return True
-
-
-@_jit
-def pd_torque(
-    active,
-    kpp,
-    kpv,
-    kap,
-    kav,
-    ff,
-    pc,
-    ac,
-    zbar,
-    zbar_dot,
-    zp,
-    zpd,
-    za,
-    zad,
-    Gp,
-    Gdv,
-    N,
-    a_null,
-    use_null,
-    M,
-    h,
-    zdd,
-    qdd,
-    tau,
-):  # pragma: no cover - compiled
-    """PD law (29) (or the conventional law when not ``active``) and the torque."""
-    m = zbar.shape[0]
-    for r in range(m):
-        if active:
-            zdd[r] = (
-                kpp[r] * (pc[0, r] - zp[r])
-                + kpv[r] * (pc[1, r] - zpd[r])
-                + kap[r] * (ac[0, r] - za[r])
-                + kav[r] * (ac[1, r] - zad[r])
-                + ff[r] * (pc[2, r] + ac[2, r])
-            )
-        else:
-            zdd[r] = (
-                kpp[r] * (pc[0, r] + ac[0, r] - zbar[r])
-                + kpv[r] * (pc[1, r] + ac[1, r] - zbar_dot[r])
-                + ff[r] * (pc[2, r] + ac[2, r])
-            )
-    e = zdd - Gdv
-    qdd[:] = Gp @ e
-    if use_null:
-        qdd += N @ a_null
-    tau[:] = M @ qdd + h
 
 
 @_jit

@@ -806,54 +806,26 @@ class Controller:
             if self._ns_qref is not None:
                 a_null += self._ns_kp * robot.difference(q, self._ns_qref)
         tau = self._tau_buf
-        if self._use_kernel:
-            _kernel.pd_torque(
-                active,
-                self._kpp,
-                self._kpv,
-                self._kap,
-                self._kav,
-                self._ff,
-                pc,
-                ac,
-                zbar,
-                zbar_dot,
-                zp,
-                zpd,
-                za,
-                zad,
-                self._Gp,
-                self._Gdv,
-                self._N,
-                a_null,
-                use_null,
-                robot.M,
-                robot.h,
-                self._zdd,
-                self._qdd,
-                tau,
+        zdd = self._zdd
+        if active:
+            zdd[:] = (
+                self._kpp * (pc[0] - zp)
+                + self._kpv * (pc[1] - zpd)
+                + self._kap * (ac[0] - za)
+                + self._kav * (ac[1] - zad)
+                + self._ff * (pc[2] + ac[2])
             )
-        else:
-            zdd = self._zdd
-            if active:
-                zdd[:] = (
-                    self._kpp * (pc[0] - zp)
-                    + self._kpv * (pc[1] - zpd)
-                    + self._kap * (ac[0] - za)
-                    + self._kav * (ac[1] - zad)
-                    + self._ff * (pc[2] + ac[2])
-                )
-            else:  # conventional law on every level: periodic gains, summed commands
-                zdd[:] = (
-                    self._kpp * (pc[0] + ac[0] - zbar)
-                    + self._kpv * (pc[1] + ac[1] - zbar_dot)
-                    + self._ff * (pc[2] + ac[2])
-                )
-            np.dot(self._Gp, zdd - self._Gdv, out=self._qdd)
-            if use_null:
-                self._qdd += self._N @ a_null
-            np.dot(robot.M, self._qdd, out=tau)
-            tau += robot.h
+        else:  # conventional law on every level: periodic gains, summed commands
+            zdd[:] = (
+                self._kpp * (pc[0] + ac[0] - zbar)
+                + self._kpv * (pc[1] + ac[1] - zbar_dot)
+                + self._ff * (pc[2] + ac[2])
+            )
+        np.dot(self._Gp, zdd - self._Gdv, out=self._qdd)
+        if use_null:
+            self._qdd += self._N @ a_null
+        np.dot(robot.M, self._qdd, out=tau)
+        tau += robot.h
         self._tau_raw[:] = tau
         saturated = False
         if self.torque_limit is not None:
@@ -867,7 +839,8 @@ class Controller:
         """:meth:`compute` on the compiled path: a few kernel calls per tick.
 
         Same numbers as the NumPy path (tests compare them); taken when the
-        backend is numba and the null-space term is linear in q (no joint whose
+        backend is numba and ``nq == nv`` (the null-space posture is then linear in
+        q; no joint whose
         configuration is not a plain coordinate).
         """
         robot = self.robot
