@@ -494,7 +494,6 @@ class Controller:
                 pcmd = as_command(0.0 if c is None else c, d, f"{tag}.command")
                 acmd = as_command(0.0, d, f"{tag}.aperiodic_command")
             self._cmd.append((pcmd, acmd))
-        self._separated = np.array([lv.separated for lv in self.levels])
         # constant commands are written once; only the others are evaluated per tick
         self._pc = np.zeros((3, m))  # periodic command value, velocity, acceleration
         self._ac = np.zeros((3, m))
@@ -783,8 +782,7 @@ class Controller:
             f = self._pasf[i]
             if f is None:
                 continue
-            start = self.separation_start
-            if start is None or t >= start - f.period - 0.5 * self.dt:
+            if self._pasf_runs(f, t):
                 xi, p, ap = self._xi[i]
                 d = sl.stop - sl.start
                 xi[:d] = zbar[sl]
@@ -910,10 +908,9 @@ class Controller:
         active = self.separation_start is None or t >= self.separation_start
         if fk.sep:
             _kernel.pack_xi(zbar, zbar_dot, fk.rows, fk.dst_val, fk.dst_dot, fk.xi_all)
-            start = self.separation_start
             split = fk.level_split
             for i, f, xi, p, ap in fk.sep:
-                if start is None or t >= start - f.period - 0.5 * self.dt:
+                if self._pasf_runs(f, t):
                     f.step_into(xi, p, ap)
                     split[i] = True
                 else:
@@ -1044,6 +1041,15 @@ class Controller:
             )
         self._zbar_leak = rate
         self._leak_dt = leak_dt
+
+    def _pasf_runs(self, f: PASF, t: float) -> bool:
+        """Whether a PASF steps at ``t``.
+
+        Always, or from one period before ``separation_start`` (so that its delay
+        line is full when the split starts).
+        """
+        start = self.separation_start
+        return start is None or t >= start - f.period - 0.5 * self.dt
 
     def _apply_leak(self) -> None:
         """Pull ``zbar`` of levels 2..k toward the task values (``zbar_leak``)."""
