@@ -45,6 +45,7 @@ __all__ = [
     "finish_update",
     "pack_xi",
     "pasf_step",
+    "pasf_tick",
     "project_and_integrate",
     "sinusoid",
     "split_pd_torque",
@@ -221,6 +222,31 @@ def pasf_step(
         out_a[k] = x[k] - p
         buf[i, 0, k] = x[k]
         buf[i, 1, k] = p
+
+
+@_jit
+def pasf_tick(buf, st, par, x, out_p, out_a):  # pragma: no cover - compiled
+    """One whole PASF tick: start-mode handling, the step and the slot advance.
+
+    ``st = [slot, ticks, filled, passthrough ticks, rows]`` (int64, updated in
+    place) and ``par = [frac, p1, p2]`` are :class:`papc.pasf.PASF`'s state.
+    """
+    i = st[0]
+    rows = st[4]
+    passthrough = st[1] < st[3]
+    if not passthrough and st[2] == 0:  # "hold": as if x had been constant
+        for r in range(rows):
+            for k in range(x.shape[0]):
+                buf[r, 0, k] = x[k]
+                buf[r, 1, k] = x[k]
+        st[2] = 1
+    j = i + 1
+    if j == rows:
+        j = 0
+    pasf_step(buf, i, j, par[0], passthrough, x, par[1], par[2], out_p, out_a)
+    i += 1
+    st[0] = 0 if i == rows else i
+    st[1] += 1
 
 
 @_jit

@@ -281,6 +281,8 @@ class PASF:
         size: int,
         start: str = "passthrough",
         snap_tol: float = 1e-9,
+        *,
+        _storage: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self._period = positive(period, "period")
         self._dt = positive(dt, "dt")
@@ -297,20 +299,50 @@ class PASF:
         self._delay, self._whole, self._frac = _delay(
             self._period, self._dt, self._snap_tol
         )
-        self._p1, self._p2 = _coefficients(self._period, self._rho)
+        p1, p2 = _coefficients(self._period, self._rho)
         rows = self._whole + (1 if self._frac else 0)
         self._rows = rows
         # _buf[k, 0] holds a past input, _buf[k, 1] the periodic output of the
         # same tick. Slot k is read (oldest sample) and then overwritten.
-        self._buf = np.zeros((rows, 2, self._size))
-        self._pass_ticks = rows if start == "passthrough" else 0
+        # The mutable state lives in two small arrays so that a compiled caller
+        # (the controller's fused tick) steps the filter in place:
+        # _st = [slot, ticks, filled, passthrough ticks, rows], _par = [frac, p1, p2].
+        if _storage is None:
+            buf = np.zeros((rows, 2, self._size))
+            st = np.zeros(5, dtype=np.int64)
+            par = np.zeros(3)
+        else:
+            buf, st, par = _storage
+            if (
+                buf.shape != (rows, 2, self._size)
+                or st.shape != (5,)
+                or par.shape != (3,)
+            ):
+                raise ParameterError(
+                    f"_storage: expected shapes {(rows, 2, self._size)}, (5,), (3,), "
+                    f"got {buf.shape}, {st.shape}, {par.shape}"
+                )
+        self._buf = buf
+        self._st = st
+        self._par = par
+        st[3] = rows if start == "passthrough" else 0
+        st[4] = rows
+        par[:] = (self._frac, p1, p2)
         self._tmp = np.empty(self._size)
         self._d = np.empty((2, self._size))
         self._out_p = np.empty(self._size)
         self._out_a = np.empty(self._size)
-        self._slot = 0
-        self._ticks = 0
-        self._filled = start != "hold"
+        self.reset()
+
+    @staticmethod
+    def buffer_rows(period: float, dt: float, snap_tol: float = 1e-9) -> int:
+        """Rows of the delay line for ``period`` and ``dt``: ``ceil(L)`` samples.
+
+        The buffer holds ``rows * 2 * size`` float64 values (input and periodic
+        output per slot). Inputs are not checked; the constructor checks them.
+        """
+        _, whole, frac = _delay(float(period), float(dt), float(snap_tol))
+        return whole + (1 if frac else 0)
 
     # ------------------------------------------------------------------ props
     @property
@@ -346,17 +378,17 @@ class PASF:
     @property
     def ticks(self) -> int:
         """Number of ticks run since construction or the last :meth:`reset`."""
-        return self._ticks
+        return int(self._st[1])
 
     @property
     def p1(self) -> float:
         """Coefficient ``p1 = (2 - rho Pi) / (2 + rho Pi)`` for the current rho."""
-        return self._p1
+        return float(self._par[1])
 
     @property
     def p2(self) -> float:
         """Coefficient ``p2 = rho Pi / (2 + rho Pi)`` for the current rho."""
-        return self._p2
+        return float(self._par[2])
 
     @property
     def rho(self) -> float:
@@ -374,16 +406,17 @@ class PASF:
     @rho.setter
     def rho(self, value: float) -> None:
         rho = positive(value, "rho")
-        self._p1, self._p2 = _coefficients(self._period, rho)
+        self._par[1:] = _coefficients(self._period, rho)
         self._rho = rho
 
     # ---------------------------------------------------------------- methods
     def reset(self) -> None:
         """Restart: empty delay lines, tick count 0, start mode applied again."""
         self._buf.fill(0.0)
-        self._slot = 0
-        self._ticks = 0
-        self._filled = self._start != "hold"
+        st = self._st
+        st[0] = 0  # slot
+        st[1] = 0  # ticks
+        st[2] = int(self._start != "hold")  # filled
 
     def step(self, x: object) -> Split:
         """Filter one sample of the ``size`` coordinates.
@@ -424,70 +457,50 @@ class PASF:
             out_a: Receives the aperiodic part ``x - x_p``, shape ``(size,)``.
         """
         if _kernel.HAVE_NUMBA:
-            i = self._slot
-            passthrough = self._ticks < self._pass_ticks
-            if not passthrough and not self._filled:
-                self._buf[:, 0, :] = x
-                self._buf[:, 1, :] = x
-                self._filled = True
-            j = i + 1
-            if j == self._rows:
-                j = 0
-            _kernel.pasf_step(
-                self._buf,
-                i,
-                j,
-                self._frac,
-                passthrough,
-                x,
-                self._p1,
-                self._p2,
-                out_p,
-                out_a,
-            )
-            i += 1
-            self._slot = 0 if i == self._rows else i
-            self._ticks += 1
+            _kernel.pasf_tick(self._buf, self._st, self._par, x, out_p, out_a)
             return
         buf = self._buf
-        i = self._slot
+        st = self._st
+        i = int(st[0])
+        rows = self._rows
         row = buf[i]
-        if self._ticks < self._pass_ticks:
+        frac, p1, p2 = self._par
+        if st[1] < st[3]:
             row[0] = x
             row[1] = x
             out_p[:] = x
             out_a.fill(0.0)
         else:
-            if not self._filled:
+            if not st[2]:
                 buf[:, 0, :] = x
                 buf[:, 1, :] = x
-                self._filled = True
+                st[2] = 1
             tmp = self._tmp
-            if self._frac == 0.0:
+            if frac == 0.0:
                 # Slot i holds the samples of L ticks ago.
                 np.add(x, row[0], out=tmp)
-                np.multiply(tmp, self._p2, out=tmp)
-                np.multiply(row[1], self._p1, out=out_p)
+                np.multiply(tmp, p2, out=tmp)
+                np.multiply(row[1], p1, out=out_p)
             else:
                 # Slot i holds tick n - floor(L) - 1, slot j tick n - floor(L).
                 j = i + 1
-                if j == self._rows:
+                if j == rows:
                     j = 0
                 d = self._d
                 nxt = buf[j]
                 np.subtract(row, nxt, out=d)
-                np.multiply(d, self._frac, out=d)
+                np.multiply(d, frac, out=d)
                 np.add(d, nxt, out=d)
                 np.add(x, d[0], out=tmp)
-                np.multiply(tmp, self._p2, out=tmp)
-                np.multiply(d[1], self._p1, out=out_p)
+                np.multiply(tmp, p2, out=tmp)
+                np.multiply(d[1], p1, out=out_p)
             np.add(out_p, tmp, out=out_p)
             row[0] = x
             row[1] = out_p
             np.subtract(x, out_p, out=out_a)
         i += 1
-        self._slot = 0 if i == self._rows else i
-        self._ticks += 1
+        st[0] = 0 if i == rows else i
+        st[1] += 1
 
     def __repr__(self) -> str:
         return (

@@ -568,3 +568,42 @@ def test_bad_omega():
         frequency_response([1.0, np.nan], 0.5, 1.0)
     with pytest.raises(ShapeError, match="omega: expected real numbers"):
         discrete_frequency_response("abc", 0.5, 1.0, 1e-3)
+
+
+# ------------------------------------------------- compiled and NumPy paths
+
+
+@pytest.mark.parametrize("start", START_MODES)
+@pytest.mark.parametrize("period", [0.05, 0.0503])  # whole and fractional delay
+def test_numpy_path_equals_compiled(monkeypatch, start, period):
+    """The NumPy step (no numba) gives the compiled step's numbers, rho switch too."""
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(400, 3)).cumsum(axis=0)
+
+    def outputs():
+        f = PASF(period, 2.0, 1e-3, 3, start=start)
+        xp1, xa1 = run(f, x[:200])
+        f.rho = 0.5
+        xp2, xa2 = run(f, x[200:])
+        return np.vstack([xp1, xp2]), np.vstack([xa1, xa2]), f.ticks
+
+    compiled = outputs()
+    monkeypatch.setattr(pasf_module._kernel, "HAVE_NUMBA", False)
+    plain = outputs()
+    assert compiled[2] == plain[2] == 400
+    np.testing.assert_allclose(plain[0], compiled[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(plain[1], compiled[1], rtol=0, atol=1e-12)
+    assert np.abs(compiled[1]).max() > 1e-3  # the filter did separate something
+
+
+def test_external_storage_is_used_and_checked():
+    rows = PASF.buffer_rows(0.05, 1e-3)
+    buf = np.zeros((rows, 2, 2))
+    st = np.zeros(5, dtype=np.int64)
+    par = np.zeros(3)
+    f = PASF(0.05, 1.0, 1e-3, 2, _storage=(buf, st, par))
+    f.step_into(np.ones(2), np.empty(2), np.empty(2))
+    assert st[1] == 1 and st[0] == 1 and buf[0, 0, 0] == 1.0
+    assert par[1] == pytest.approx(f.p1)
+    with pytest.raises(ParameterError, match="_storage: expected shapes"):
+        PASF(0.05, 1.0, 1e-3, 3, _storage=(buf, st, par))
