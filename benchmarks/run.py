@@ -377,8 +377,18 @@ def task_frames(ctrl) -> tuple[tuple[int, ...], bool]:
     return tuple(fids), com
 
 
-def pinocchio_floor(robot, fids: tuple[int, ...], com: bool) -> Callable:
-    """The Pinocchio calls of one tick, on their own data: ``fn(qm, vm, t)``."""
+def pinocchio_floor(
+    robot, fids: tuple[int, ...], com: bool, frame_jacobians: bool = True
+) -> Callable:
+    """The Pinocchio calls of one tick, on their own data: ``fn(qm, vm, t)``.
+
+    The floor: the kinematics with Jacobians and their time variation, frame
+    placements, crba, nonlinear effects (and CoM terms), then each task frame's
+    Jacobian and its derivative read with ``getFrameJacobian`` /
+    ``getFrameJacobianTimeVariation``, as a plain Pinocchio loop does. With
+    ``frame_jacobians=False``, only the pass (the compiled tick reads
+    ``data.J``/``data.dJ`` in place instead of the per-frame calls).
+    """
     model = robot.model
     data = model.createData()
     jtv = pin.computeJointJacobiansTimeVariation
@@ -399,9 +409,10 @@ def pinocchio_floor(robot, fids: tuple[int, ...], com: bool) -> Callable:
         if com:
             cmtv(model, data, qm, vm)
             ctr(model, data, qm, vm, False)
-        for f in fids:
-            gfj(model, data, f, lwa)
-            gfjd(model, data, f, lwa)
+        if frame_jacobians:
+            for f in fids:
+                gfj(model, data, f, lwa)
+                gfjd(model, data, f, lwa)
 
     return tick
 
@@ -484,6 +495,9 @@ def measure_ticks(ticks: int, warmup: int, rounds: int, log) -> dict:
                 floor = TickBench(pinocchio_floor(robot, fids, com), qms, vms, ts)
                 floor.skip(warmup)
                 benches[key, "floor"] = floor
+                bare = TickBench(pinocchio_floor(robot, fids, com, False), qms, vms, ts)
+                bare.skip(warmup)
+                benches[key, "pass"] = bare
                 info[key] = {
                     "robot": robot.name,
                     "nv": robot.nv,
@@ -520,10 +534,12 @@ def measure_ticks(ticks: int, warmup: int, rounds: int, log) -> dict:
     out: dict = {}
     for key, *_ in ROBOTS:
         floor = bench_stats(benches[key, "floor"])
-        entry = {"info": info[key], "floor": floor}
+        bare = bench_stats(benches[key, "pass"])
+        entry = {"info": info[key], "floor": floor, "pinocchio_pass": bare}
         for backend in BACKENDS:
             s = bench_stats(benches[key, backend])
             s["ratio_to_floor"] = s["median_us"] / floor["median_us"]
+            s["ratio_to_pass"] = s["median_us"] / bare["median_us"]
             s["best_round_ratio_to_floor"] = (
                 s["best_round_median_us"] / floor["best_round_median_us"]
             )
@@ -735,9 +751,11 @@ def profile_controller(
 ) -> dict:
     """Time the parts of ``Controller.compute`` by wrapping them on live objects.
 
-    Wrapped: ``robot.update_unchecked``, ``robot.frame_jacobian`` and
+    Wrapped: ``robot.update_unchecked`` and ``robot._pinocchio_pass`` (the
+    Pinocchio calls), ``robot.frame_jacobian`` and
     ``robot.frame_jacobian_dot`` (counted inside the task fills), each
-    ``task.fill`` (tasks filled in Python), the compiled kernels (task pass,
+    ``task.fill`` (tasks filled in Python), the compiled calls (the fused
+    tick's ``_tick.begin`` and ``_tick.tick``; on the NumPy path the task pass,
     projection, PASF packing, split/PD/torque) or the NumPy projection, each
     varying command's ``evaluate_into``, each PASF's
     ``step_into`` and ``robot.difference`` (posture). Blocks of ``block`` plain
@@ -758,6 +776,7 @@ def profile_controller(
         inst.append((obj, attr, parts.wrap(name, getattr(obj, attr))))
 
     add(robot, "update_unchecked", "robot.update_unchecked")
+    add(robot, "_pinocchio_pass", "Pinocchio pass (robot._pinocchio_pass)")
     add(robot, "frame_jacobian", "  (frame_jacobian reads)")
     add(robot, "frame_jacobian_dot", "  (frame_jacobian_dot reads)")
     add(robot, "difference", "posture: robot.difference")
@@ -771,12 +790,15 @@ def profile_controller(
     for cmd, _buf, _sl in getattr(ctrl, "_varying_cmds", ()):
         add(cmd, "evaluate_into", f"command {type(cmd).__name__}.evaluate_into")
     add(ctrl, "_numpy_projection", "numpy projection")
+    from papc import _project_kernel, _tick
     from papc.tasks import _compiled
 
     for module, name in (
+        (_tick, "begin"),
+        (_tick, "tick"),
         (_compiled, "frame_jacobians"),
         (_compiled, "fill_tasks"),
-        (_kernel, "project_and_integrate"),
+        (_project_kernel, "project_and_integrate"),
         (_kernel, "pack_xi"),
         (_kernel, "split_pd_torque"),
     ):
@@ -1038,6 +1060,12 @@ def format_report(res: dict) -> str:
             note = f" [{s['fallback_ticks']} slow]" if s["fallback_ticks"] else ""
             row(f"{key} tick, {backend}{note}", s, s["ratio_to_floor"], tt, met)
         row(f"{key} Pinocchio floor", e["floor"], 1.0)
+        bare = e["pinocchio_pass"]
+        row(
+            "  (pass only, no frame reads)",
+            bare,
+            bare["median_us"] / e["floor"]["median_us"],
+        )
     p = res["pasf"]
     for k in ("L300", "L30000"):
         d = p[k]

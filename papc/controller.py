@@ -45,9 +45,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import _kernel, priority
+from . import _kernel, _project_kernel, _tick, priority
 from ._checks import as_vector, gain_vector, positive, warn_user
-from .commands import Command, Constant, as_command
+from .commands import Command, Constant, Sinusoid, Sum, as_command
 from .exceptions import (
     ModelError,
     NonFiniteError,
@@ -341,6 +341,28 @@ class ControlResult:
         return any(lv.diagnostics.rank_deficient for lv in self.levels)
 
 
+def _sinusoid_terms(cmd: Command):
+    """A varying command as ``[(omega, phase, amplitude, offset), ...]`` per term.
+
+    For the compiled tick: a :class:`Sinusoid`, or a :class:`Sum` of sinusoids
+    and constants (the constants folded into the first offset). None for any
+    other command (evaluated in Python each tick).
+    """
+    if type(cmd) is Sinusoid:
+        return [(cmd._omega, cmd._phase, cmd._amplitude, cmd._offset)]
+    if type(cmd) is Sum:
+        varying = cmd._varying
+        if not varying or any(type(term) is not Sinusoid for term in varying):
+            return None
+        offset = sum(term._offset for term in varying)
+        if cmd._constant is not None:
+            offset = offset + cmd._constant
+        terms = [(s._omega, s._phase, s._amplitude, np.zeros(cmd.dim)) for s in varying]
+        terms[0] = (*terms[0][:3], np.asarray(offset, dtype=float))
+        return terms
+    return None
+
+
 class Controller:
     """Torque controller: a robot and a stack of priority levels.
 
@@ -459,6 +481,7 @@ class Controller:
         self._ff = np.zeros(m)
         self._pasf: list[PASF | None] = []
         self._cmd: list[tuple[Command, Command]] = []
+        pasf_specs: list[tuple[int, float, float, int, str]] = []
         for i, (lv, sl) in enumerate(zip(self.levels, self.slices, strict=True)):
             tag = f"levels[{i}]"
             d = lv.dim
@@ -472,17 +495,9 @@ class Controller:
                         f"{tag}: dt = {self.dt} s: expected dt <= the PASF period "
                         f"{lv.period} s"
                     )
-                self._pasf.append(
-                    PASF(
-                        lv.period,
-                        lv.rho,
-                        self.dt,
-                        2 * d,
-                        start="passthrough"
-                        if self.separation_start is not None
-                        else lv.pasf_start,
-                    )
-                )
+                start = "passthrough" if self.separation_start is not None else None
+                pasf_specs.append((i, lv.period, lv.rho, 2 * d, start or lv.pasf_start))
+                self._pasf.append(None)  # built with the workspace, below
                 pcmd = as_command(
                     0.0 if pc is None else pc, d, f"{tag}.periodic_command"
                 )
@@ -533,49 +548,6 @@ class Controller:
             self.torque_limit = gain_vector(
                 torque_limit, n, "torque_limit", what="limits", strict=True
             )
-        # preallocated tick buffers
-        self._x = np.zeros(m)
-        self._J = np.zeros((m, n))
-        self._Jd = np.zeros((m, n))
-        self._zbar = np.zeros(m)
-        self._zbar_dot = np.zeros(m)
-        self._zp = np.zeros(m)
-        self._za = np.zeros(m)
-        self._zp_dot = np.zeros(m)
-        self._za_dot = np.zeros(m)
-        self._zdd = np.zeros(m)
-        self._task_slices = []
-        for lv, sl in zip(self.levels, self.slices, strict=True):
-            o = sl.start
-            for t in lv.tasks:
-                self._task_slices.append((t, slice(o, o + t.dim)))
-                o += t.dim
-        k = len(self.levels)
-        self._x_prev = np.zeros(m)
-        self._C_prev = np.zeros((m, m))
-        self._Gamma = np.zeros((m, n))
-        self._Gp = np.zeros((n, m))
-        self._Gp0 = np.zeros((n, m))  # exact pseudo-inverses (differ when damped)
-        self._Gdv = np.zeros(m)
-        self._N = np.zeros((n, n))
-        self._smin = np.zeros(k)
-        self._smax = np.zeros(k)
-        self._qdd = np.zeros(n)
-        self._tau_buf = np.zeros(n)
-        self._tau_raw = np.zeros(n)
-        self._a_null = np.zeros(n)
-        self._offs = np.array([sl.start for sl in self.slices] + [m], dtype=np.int64)
-        self._lam2 = self.damping**2
-        self._rel_tol = max(
-            1e-8, n * np.finfo(float).eps
-        )  # project()'s default rank_tol
-        self._cond2 = priority.CHOLESKY_MAX_CONDITION**2
-        self._xi = [
-            None
-            if f is None
-            else (np.zeros(f.size), np.zeros(f.size), np.zeros(f.size))
-            for f in self._pasf
-        ]
         if backend not in ("auto", "numba", "numpy"):
             raise ParameterError(
                 f"backend: expected 'auto', 'numba' or 'numpy', got {backend!r}"
@@ -586,23 +558,15 @@ class Controller:
             )
         self.backend = "numba" if backend != "numpy" and _kernel.HAVE_NUMBA else "numpy"
         self._use_kernel = self.backend == "numba"
-        self._plan = None
-        self._fast = None
-        self._python_tasks: list = []
-        if self._use_kernel:
-            plan, refs, frame_ids, masks, self._python_tasks = _compiled.build_plan(
-                robot, self._task_slices
-            )
-            nf = max(len(frame_ids), 1)
-            self._frame_ids = frame_ids
-            self._H = np.zeros((nf, 4, 4))
-            self._plan = (plan, refs, masks, np.zeros((nf, 6, n)), np.zeros((nf, 6, n)))
-            self._Jdata = robot.data.J  # views of Pinocchio's buffers, filled in place
-            self._dJdata = robot.data.dJ
-        self._build_fast()
+        self._task_slices = []
+        for lv, sl in zip(self.levels, self.slices, strict=True):
+            o = sl.start
+            for t in lv.tasks:
+                self._task_slices.append((t, slice(o, o + t.dim)))
+                o += t.dim
+        self._build_workspace(pasf_specs)
         self._proj = None
-        self._rank_lost = [False] * k
-        self._rank_def = np.zeros(k, dtype=bool)
+        self._rank_lost = [False] * len(self.levels)
         self._commands_ready = False
         self._saturation_warned = False
         self._saturated = False
@@ -620,8 +584,8 @@ class Controller:
         self._started = False
         if not self._qref_given:
             self._ns_qref = None
-        if getattr(self, "_fast", None) is not None and not self._qref_given:
-            self._fast.ns[2] = 0.0
+        if not self._qref_given:
+            self._ns[2] = 0.0
         self._proj = None
         self._rank_def[:] = False
         self._saturated = False
@@ -700,20 +664,19 @@ class Controller:
         Returns:
             The torques (nv,) [N m]/[N], after saturation.
         """
-        if self._fast is not None:
-            return self._compute_fast(q, v, t)
+        if self._fused:
+            return self._compute_fused(q, v, t)
         robot = self.robot
         robot.update_unchecked(q, v)
         X, J, Jd = self._x, self._J, self._Jd
         if self._plan is not None:
-            data = robot.data
-            H = self._H
-            for k, fid in enumerate(self._frame_ids):
-                H[k] = data.oMf[fid].homogeneous
+            H, oMf = self._H, self._oMf
+            for k, fid in self._frame_enum:
+                H[k] = oMf[fid].homogeneous
             plan, refs, masks, J6, dJ6 = self._plan
             _compiled.frame_jacobians(
-                self._Jdata,
-                self._dJdata,
+                self._data_views[0],
+                self._data_views[1],
                 H,
                 masks,
                 robot._S_or_eye,
@@ -730,7 +693,7 @@ class Controller:
                 task.fill(X[sl], J[sl], Jd[sl])
         ok = False
         if self._use_kernel:
-            ok = _kernel.project_and_integrate(
+            ok = _project_kernel.project_and_integrate(
                 J,
                 Jd,
                 v,
@@ -751,6 +714,7 @@ class Controller:
                 self._zbar_dot,
                 self._smin,
                 self._smax,
+                self._layout.f(_tick.F_SCRATCH),
             )
         if ok:
             self._proj = None
@@ -833,191 +797,311 @@ class Controller:
         self._active = active
         return tau
 
-    def _compute_fast(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """:meth:`compute` on the compiled path: a few kernel calls per tick.
+    def _compute_fused(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """:meth:`compute` on the compiled path: Pinocchio, then one kernel call.
 
         Same numbers as the NumPy path (tests compare them); taken when the
-        backend is numba and ``nq == nv`` (the null-space posture is then linear in
-        q; no joint whose
-        configuration is not a plain coordinate).
+        backend is numba and ``nq == nv`` (every joint's configuration is a
+        plain coordinate, so the null-space posture is linear in q). Tasks the
+        kernel does not know are filled in Python between its stages, and a
+        level that needs the accurate projection takes the NumPy/SVD path for
+        that tick.
         """
         robot = self.robot
-        robot.update_unchecked(q, v)
-        X, J, Jd = self._x, self._J, self._Jd
-        data = robot.data
-        H = self._H
-        for k, fid in enumerate(self._frame_ids):
-            H[k] = data.oMf[fid].homogeneous
-        plan, refs, masks, J6, dJ6 = self._plan
-        fk = self._fast
-        _compiled.frame_jacobians(
-            self._Jdata,
-            self._dJdata,
-            H,
-            masks,
-            robot._S_or_eye,
-            fk.mapped,
-            robot._vm if fk.mapped else v,
-            J6,
-            dJ6,
-        )
-        _compiled.fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd)
-        for task, sl in self._python_tasks:
-            task.fill(X[sl], J[sl], Jd[sl])
-        zbar, zbar_dot = self._zbar, self._zbar_dot
-        ok = _kernel.project_and_integrate(
-            J,
-            Jd,
-            v,
-            X,
-            self._offs,
-            self._lam2,
-            self._rel_tol,
-            self._cond2,
-            self._started,
-            self._x_prev,
-            self._C_prev,
-            zbar,
-            self._Gamma,
-            self._Gp,
-            self._Gp0,
-            self._Gdv,
-            self._N,
-            zbar_dot,
-            self._smin,
-            self._smax,
-        )
-        if ok:
-            if self._proj is not None:
-                self._proj = None
-                self._rank_lost = [False] * len(self.levels)
-                self._rank_def[:] = False
-        else:
-            self._numpy_projection(J, Jd, v, X, t)
-        if self._leak_dt and self._started:
-            self._apply_leak()
-        if not self._started:
-            self._started = True
-            if self._ns_qref is None and isinstance(self.null_space, Posture):
-                self._ns_qref = q.copy()
-            if self._ns_qref is not None:
-                fk.ns[2] = self._ns_qref
+        W, I, rw = self._W, self._I, self._robot_ws
+        Jdata, dJdata, M_raw, nle = self._data_views
+        P = self._oMf_block
+        _tick.begin(rw, I, q, v)
+        robot._jac_cache.clear()
+        robot._jacdot_cache.clear()
+        robot.updates += 1
+        robot._pinocchio_pass(robot._qm, robot._vm)
+        if self._read_frames:
+            H, oMf = self._H, self._oMf
+            for k, fid in self._frame_enum:
+                H[k] = oMf[fid].homogeneous
         if not self._commands_ready:
-            for cmd, buf, sl in self._varying_cmds:
+            for cmd, buf, sl in self._py_cmds:
                 cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
-        active = self.separation_start is None or t >= self.separation_start
-        if fk.sep:
-            _kernel.pack_xi(zbar, zbar_dot, fk.rows, fk.dst_val, fk.dst_dot, fk.xi_all)
-            split = fk.level_split
-            for i, f, xi, p, ap in fk.sep:
-                if self._pasf_runs(f, t):
-                    f.step_into(xi, p, ap)
-                    split[i] = True
-                else:
-                    split[i] = False
-        tau = self._tau_buf
-        _kernel.split_pd_torque(
-            active,
-            fk.idx,
-            fk.level_split,
-            fk.p_all,
-            fk.a_all,
-            fk.gains,
-            self._pc,
-            self._ac,
-            zbar,
-            zbar_dot,
-            fk.parts,
-            self._Gp,
-            self._Gdv,
-            self._N,
-            fk.ns,
-            self.m < self.n or bool(self._rank_def.any()),
-            q,
-            v,
-            robot.M,
-            robot.h,
-            self._zdd,
-            self._qdd,
-            tau,
-        )
-        self._tau_raw[:] = tau
-        saturated = False
-        if self.torque_limit is not None:
-            saturated = self._saturate(tau, t)
+        first = not I[_tick.H_STARTED]
+        if self._python_tasks:
+            _tick.tick(_tick.TASKS, t, W, I, rw, Jdata, dJdata, M_raw, nle, P)
+            X, J, Jd = self._x, self._J, self._Jd
+            for task, sl in self._python_tasks:
+                task.fill(X[sl], J[sl], Jd[sl])
+            stages = _tick.PROJECT | _tick.REST
+        else:
+            stages = _tick.ALL
+        code = _tick.tick(stages, t, W, I, rw, Jdata, dJdata, M_raw, nle, P)
+        if code & _tick.FALLBACK:  # a level needs the accurate (SVD) projection
+            self._numpy_projection(self._J, self._Jd, robot.v, self._x, t)
+            if self._leak_dt and self._started:
+                self._apply_leak()
+            if first:
+                self._started = True
+                if I[_tick.H_TAKE_QREF]:
+                    self._ns[2] = robot.q
+            code = _tick.tick(_tick.REST, t, W, I, rw, Jdata, dJdata, M_raw, nle, P)
+        elif self._proj is not None:
+            self._proj = None
+            self._rank_lost = [False] * len(self.levels)
+        if first and I[_tick.H_TAKE_QREF]:
+            self._ns_qref = self._ns[2].copy()
+        saturated = bool(code & _tick.SATURATED)
+        if saturated:
+            self._note_saturation(self._tau_raw, t)
         self.ticks += 1
         self._saturated = saturated
-        self._active = active
-        return tau
+        self._active = bool(code & _tick.ACTIVE)
+        return self._tau_buf
 
     def _saturate(self, tau: np.ndarray, t: float) -> bool:
         """Clip ``tau`` to the limits in place; count and warn once per episode."""
         lim = self.torque_limit
-        over = np.abs(tau) > lim
-        if not over.any():
+        if not (np.abs(tau) > lim).any():
             return False
+        self._note_saturation(tau, t)
         np.clip(tau, -lim, lim, out=tau)
+        return True
+
+    def _note_saturation(self, tau_raw: np.ndarray, t: float) -> None:
+        """Count a saturated tick; warn once, naming the joints over their limit."""
         self.saturation_count += 1
         if not self._saturation_warned:
+            over = np.abs(tau_raw) > self.torque_limit
             names = [self.robot.joint_names[j] for j in np.flatnonzero(over)]
             warn_user(
                 f"t = {t:.4f} s: torque saturated on joints {names}", SaturationWarning
             )
             self._saturation_warned = True
-        return True
 
-    def _build_fast(self) -> None:
-        """Set up the compiled tick (buffers shared with the NumPy path's)."""
-        from types import SimpleNamespace
+    def _build_workspace(self, pasf_specs) -> None:
+        """Allocate every tick buffer once, as views of one float and one int array.
 
-        robot, m, n = self.robot, self.m, self.n
-        self._fast = None
-        if not self._use_kernel or robot.nq != robot.nv:
-            return
-        fk = SimpleNamespace()
-        fk.mapped = robot.actuator_map is not None
-        fk.gains = np.vstack([self._kpp, self._kpv, self._kap, self._kav, self._ff])
-        fk.ns = np.vstack([self._ns_kp, self._ns_kv, np.zeros(n)])
-        if self._ns_qref is not None:
-            fk.ns[2] = self._ns_qref
-        fk.parts = np.zeros((4, m))
-        # the PASF input of every separated level, [zbar_i; zbar_dot_i], in one array
-        rows, dst_val, dst_dot = [], [], []
-        idx = np.full((3, m), -1, dtype=np.int64)
-        sizes = [
-            2 * (sl.stop - sl.start)
-            for lv, sl in zip(self.levels, self.slices, strict=True)
-            if lv.separated
-        ]
-        fk.xi_all = np.zeros(sum(sizes))
-        fk.p_all = np.zeros(sum(sizes))
-        fk.a_all = np.zeros(sum(sizes))
-        fk.sep = []
-        o = 0
-        for i, (lv, sl) in enumerate(zip(self.levels, self.slices, strict=True)):
-            idx[2, sl] = i
-            if not lv.separated:
-                continue
-            d = sl.stop - sl.start
-            for k in range(d):
-                rows.append(sl.start + k)
-                dst_val.append(o + k)
-                dst_dot.append(o + d + k)
-                idx[0, sl.start + k] = o + k
-                idx[1, sl.start + k] = o + d + k
-            seg = slice(o, o + 2 * d)
-            fk.sep.append(
-                (i, self._pasf[i], fk.xi_all[seg], fk.p_all[seg], fk.a_all[seg])
+        Both backends use these views; the numba backend hands the two arrays
+        whole to :func:`papc._tick.tick` (see :mod:`papc._tick`). The PASFs'
+        delay lines live there too.
+        """
+        robot, m, n, k = self.robot, self.m, self.n, len(self.levels)
+        T = _tick
+        lay = T.Layout()
+        self._use_plan = self._use_kernel
+        if self._use_plan:
+            plan, refs, frame_ids, masks, self._python_tasks = _compiled.build_plan(
+                robot, self._task_slices
             )
-            o += 2 * d
-        fk.rows = np.array(rows, dtype=np.int64)
-        fk.dst_val = np.array(dst_val, dtype=np.int64)
-        fk.dst_dot = np.array(dst_dot, dtype=np.int64)
-        fk.idx = idx
-        fk.level_split = np.zeros(len(self.levels), dtype=np.bool_)
-        self._fast = fk
-        # the split parts are the NumPy path's buffers too
-        self._zp, self._zp_dot, self._za, self._za_dot = fk.parts
+        else:
+            plan = np.zeros((0, 9), dtype=np.int64)
+            refs = np.zeros((0, 9))
+            frame_ids, masks, self._python_tasks = (), np.zeros((0, 0)), []
+        nf = max(len(frame_ids), 1)
+        ne = plan.shape[0]
+        mv = robot.model.nv
+        # commands the kernel evaluates: sinusoid terms, one table row per term
+        cmd_rows: list[tuple[int, int, int]] = []
+        cmd_par: list[tuple[float, float, float, float]] = []
+        self._py_cmds = []
+        for cmd, buf, sl in self._varying_cmds:
+            terms = _sinusoid_terms(cmd) if self._use_kernel else None
+            if terms is None:
+                self._py_cmds.append((cmd, buf, sl))
+                continue
+            which = 0 if buf is self._pc else 1
+            for c in range(sl.stop - sl.start):
+                for e, (om, ph, am, off) in enumerate(terms):
+                    cmd_rows.append((which, sl.start + c, int(e == 0)))
+                    cmd_par.append((om[c], ph[c], am[c], off[c]))
+        nc = len(cmd_rows)
+        seps = [
+            (i, period, rho, size, start) for i, period, rho, size, start in pasf_specs
+        ]
+        rows = [PASF.buffer_rows(period, self.dt) for _, period, _, _, _ in seps]
+        xi_size = sum(size for *_, size, _ in seps)
+        ring = sum(r * 2 * sp[3] for r, sp in zip(rows, seps, strict=True))
+        npack = xi_size // 2
+        for field, shape in (
+            (T.F_X, (m,)),
+            (T.F_J, (m, n)),
+            (T.F_JD, (m, n)),
+            (T.F_ZBAR, (m,)),
+            (T.F_ZBD, (m,)),
+            (T.F_XPREV, (m,)),
+            (T.F_CPREV, (m, m)),
+            (T.F_GAMMA, (m, n)),
+            (T.F_GP, (n, m)),
+            (T.F_GP0, (n, m)),  # exact pseudo-inverses (differ when damped)
+            (T.F_GDV, (m,)),
+            (T.F_N, (n, n)),
+            (T.F_SMIN, (k,)),
+            (T.F_SMAX, (k,)),
+            (T.F_QDD, (n,)),
+            (T.F_TAU, (n,)),
+            (T.F_TAURAW, (n,)),
+            (T.F_ZDD, (m,)),
+            (T.F_PARTS, (4, m)),  # zp, zp_dot, za, za_dot
+            (T.F_PC, (3, m)),  # periodic command value, velocity, acceleration
+            (T.F_AC, (3, m)),
+            (T.F_GAINS, (5, m)),  # kpp, kpv, kap, kav, feed-forward
+            (T.F_NS, (3, n)),  # null-space kp, kv, q_ref
+            (T.F_H, (nf, 4, 4)),
+            (T.F_MASKS, (nf, mv)),
+            (T.F_REFS, (ne, 9)),
+            (T.F_J6, (nf, 6, n)),
+            (T.F_DJ6, (nf, 6, n)),
+            (T.F_XI, (xi_size,)),
+            (T.F_PALL, (xi_size,)),
+            (T.F_AALL, (xi_size,)),
+            (T.F_CMD, (nc, 4)),
+            (T.F_LIM, (n,)),
+            (T.F_SCRATCH, (_project_kernel.scratch_size(m, n),)),
+            (T.F_SCAL, (6,)),
+            (T.F_PPAR, (len(seps), 3)),
+            (T.F_PERIOD, (len(seps),)),
+            (T.F_RING, (ring,)),
+        ):
+            lay.float(field, *shape)
+        for field, shape in (
+            (T.I_OFFS, (k + 1,)),
+            (T.I_PLAN, (ne, 9)),
+            (T.I_IDX, (3, m)),
+            (T.I_PACK, (3, npack)),
+            (T.I_CMD, (nc, 3)),
+            (T.I_SEP, (len(seps), 5)),
+            (T.I_PST, (len(seps), 5)),
+            (T.I_RANKDEF, (k,)),
+            (T.I_SPLIT, (k,)),
+            (T.I_FIDS, (nf,)),
+        ):
+            lay.int(field, *shape)
+        lay.build()
+        self._layout = lay
+        self._W, self._I = lay.W, lay.I
+        f, i_ = lay.f, lay.i
+        I = lay.I
+        I[T.H_M], I[T.H_N], I[T.H_K], I[T.H_NF], I[T.H_NE] = m, n, k, nf, ne
+        I[T.H_NSEP], I[T.H_NC], I[T.H_NPACK] = len(seps), nc, npack
+        I[T.H_NQ], I[T.H_MQ], I[T.H_MV] = robot.nq, robot.model.nq, mv
+        I[T.H_MAPPED] = robot.actuator_map is not None
+        I[T.H_TAKE_QREF] = isinstance(self.null_space, Posture) and not self._qref_given
+        I[T.H_HAS_START] = self.separation_start is not None
+        I[T.H_HAS_LIMIT] = self.torque_limit is not None
+        # the NumPy path's names for the same memory
+        self._x, self._J, self._Jd = f(T.F_X), f(T.F_J), f(T.F_JD)
+        self._zbar, self._zbar_dot = f(T.F_ZBAR), f(T.F_ZBD)
+        self._x_prev, self._C_prev = f(T.F_XPREV), f(T.F_CPREV)
+        self._Gamma, self._Gp, self._Gp0 = f(T.F_GAMMA), f(T.F_GP), f(T.F_GP0)
+        self._Gdv, self._N = f(T.F_GDV), f(T.F_N)
+        self._smin, self._smax = f(T.F_SMIN), f(T.F_SMAX)
+        self._qdd, self._tau_buf, self._tau_raw = f(T.F_QDD), f(T.F_TAU), f(T.F_TAURAW)
+        self._zdd = f(T.F_ZDD)
+        self._a_null = np.zeros(n)  # the NumPy path's null-space acceleration
+        self._zp, self._zp_dot, self._za, self._za_dot = f(T.F_PARTS)
+        # commands: copy what the constructor wrote, rebind to the workspace
+        f(T.F_PC)[:] = self._pc
+        f(T.F_AC)[:] = self._ac
+        old_pc, old_ac = self._pc, self._ac
+        self._pc, self._ac = f(T.F_PC), f(T.F_AC)
+        remap = {id(old_pc): self._pc, id(old_ac): self._ac}
+        self._varying_cmds = [(c, remap[id(b)], sl) for c, b, sl in self._varying_cmds]
+        self._py_cmds = [(c, remap[id(b)], sl) for c, b, sl in self._py_cmds]
+        if nc:
+            i_(T.I_CMD)[:] = cmd_rows
+            f(T.F_CMD)[:] = cmd_par
+        gains = f(T.F_GAINS)
+        gains[:] = (self._kpp, self._kpv, self._kap, self._kav, self._ff)
+        self._kpp, self._kpv, self._kap, self._kav, self._ff = gains
+        ns = self._ns = f(T.F_NS)
+        ns[0], ns[1] = self._ns_kp, self._ns_kv
+        self._ns_kp, self._ns_kv = ns[0], ns[1]
+        if self._ns_qref is not None:
+            ns[2] = self._ns_qref
+        f(T.F_LIM)[:] = 0.0 if self.torque_limit is None else self.torque_limit
+        i_(T.I_OFFS)[:] = [sl.start for sl in self.slices] + [m]
+        self._offs = i_(T.I_OFFS)
+        self._rank_def = i_(T.I_RANKDEF)
+        self._lam2 = self.damping**2
+        self._rel_tol = max(1e-8, n * np.finfo(float).eps)  # project()'s rank_tol
+        self._cond2 = priority.CHOLESKY_MAX_CONDITION**2
+        scal = f(T.F_SCAL)
+        scal[T.S_LAM2], scal[T.S_RELTOL], scal[T.S_COND2] = (
+            self._lam2,
+            self._rel_tol,
+            self._cond2,
+        )
+        scal[T.S_LEAKDT] = self._leak_dt
+        scal[T.S_START] = (
+            0.0 if self.separation_start is None else self.separation_start
+        )
+        scal[T.S_DT] = self.dt
+        # compiled tasks
+        self._frame_ids = frame_ids
+        self._H = f(T.F_H)
+        i_(T.I_PLAN)[:] = plan
+        f(T.F_REFS)[:] = refs
+        if len(frame_ids):
+            f(T.F_MASKS)[:] = masks
+        self._plan = (
+            (i_(T.I_PLAN), f(T.F_REFS), f(T.F_MASKS), f(T.F_J6), f(T.F_DJ6))
+            if self._use_plan
+            else None
+        )
+        self._oMf = robot.data.oMf
+        self._frame_enum = tuple(enumerate(frame_ids))
+        # the fused tick reads the placements in Pinocchio's memory when it can
+        self._oMf_block = robot._oMf_block
+        if self._oMf_block is not None and len(frame_ids):
+            i_(T.I_FIDS)[:] = frame_ids
+            I[T.H_BLOCK] = 1
+        else:
+            self._oMf_block = np.zeros((1, 12))
+        self._read_frames = not I[T.H_BLOCK]
+        # the PASFs, their delay lines and inputs in the workspace
+        idx = i_(T.I_IDX)
+        idx[:] = -1
+        for lv_i, sl in enumerate(self.slices):
+            idx[2, sl] = lv_i
+        pack, sep, pst = i_(T.I_PACK), i_(T.I_SEP), i_(T.I_PST)
+        ppar, period_v, ring_v = f(T.F_PPAR), f(T.F_PERIOD), f(T.F_RING)
+        xi_all, p_all, a_all = f(T.F_XI), f(T.F_PALL), f(T.F_AALL)
+        self._xi = [None] * k
+        o_xi = o_ring = o_pack = 0
+        for s_i, ((lv_i, period, rho, size, start), r) in enumerate(
+            zip(seps, rows, strict=True)
+        ):
+            d = size // 2
+            sl = self.slices[lv_i]
+            buf = ring_v[o_ring : o_ring + r * 2 * size].reshape(r, 2, size)
+            self._pasf[lv_i] = PASF(
+                period,
+                rho,
+                self.dt,
+                size,
+                start=start,
+                _storage=(buf, pst[s_i], ppar[s_i]),
+            )
+            period_v[s_i] = period
+            sep[s_i] = (lv_i, o_xi, size, o_ring, r)
+            for c in range(d):
+                pack[:, o_pack + c] = (sl.start + c, o_xi + c, o_xi + d + c)
+                idx[0, sl.start + c] = o_xi + c
+                idx[1, sl.start + c] = o_xi + d + c
+            seg = slice(o_xi, o_xi + size)
+            self._xi[lv_i] = (xi_all[seg], p_all[seg], a_all[seg])
+            o_xi += size
+            o_ring += r * 2 * size
+            o_pack += d
+        self._fused = self._use_kernel and robot.nq == robot.nv
+        self._stage_tasks_in_python = bool(self._python_tasks)
+        self._robot_ws = robot._ws
+        self._data_views = robot._data_views
+
+    @property
+    def _started(self) -> bool:
+        return bool(self._I[_tick.H_STARTED])
+
+    @_started.setter
+    def _started(self, value: bool) -> None:
+        self._I[_tick.H_STARTED] = int(value)
 
     @property
     def zbar_leak(self) -> float:
@@ -1041,6 +1125,8 @@ class Controller:
             )
         self._zbar_leak = rate
         self._leak_dt = leak_dt
+        if hasattr(self, "_layout"):  # the compiled tick reads it from there
+            self._layout.f(_tick.F_SCAL)[_tick.S_LEAKDT] = leak_dt
 
     def _pasf_runs(self, f: PASF, t: float) -> bool:
         """Whether a PASF steps at ``t``.
@@ -1195,11 +1281,11 @@ class Controller:
 
     @property
     def rank_deficient(self) -> np.ndarray:
-        """Per-level rank-loss flags of the last tick, (k,) bool (view).
+        """Per-level rank-loss flags of the last tick, (k,) bool (a new array).
 
         Cheaper than :attr:`diagnostics`.
         """
-        return self._rank_def
+        return self._rank_def != 0
 
     @property
     def saturated(self) -> bool:

@@ -19,6 +19,7 @@ the cached data; nothing is computed twice in a tick.
 
 from __future__ import annotations
 
+import ctypes
 import difflib
 import importlib.resources
 import os
@@ -308,6 +309,60 @@ def _validate_urdf(
                     )
 
 
+def _placements_view(data: pin.Data, nframes: int) -> np.ndarray | None:
+    """All frame placements ``data.oMf`` as one (nframes, 12) NumPy view, or None.
+
+    Reading ``data.oMf[f]`` from Python builds an SE3 wrapper and a 4x4 array
+    (about 0.9 us a frame); the compiled tick reads the placements in place
+    instead. Pinocchio stores ``oMf`` as a contiguous vector of SE3: per frame a
+    column-major 3x3 rotation, then the translation (12 doubles). The view is
+    returned only if the memory of every frame's rotation and translation
+    (as Pinocchio's own accessors expose it) is exactly at that place, so any
+    other layout gives None and the caller reads frame by frame.
+    """
+    if nframes == 0:
+        return None
+    item = np.dtype(np.float64).itemsize
+    base = data.oMf[0].rotation.__array_interface__["data"][0]
+    for f in range(nframes):
+        se3 = data.oMf[f]
+        rot, trans = se3.rotation, se3.translation
+        if (
+            rot.__array_interface__["data"][0] != base + 12 * item * f
+            or rot.strides != (item, 3 * item)
+            or trans.__array_interface__["data"][0] != base + (12 * f + 9) * item
+            or trans.strides != (item,)
+        ):
+            return None
+    raw = (ctypes.c_double * (12 * nframes)).from_address(base)
+    view = np.ctypeslib.as_array(raw).reshape(nframes, 12)
+    for f in range(nframes):  # and the values agree
+        H = data.oMf[f].homogeneous
+        if not (
+            np.array_equal(view[f, :9].reshape(3, 3).T, H[:3, :3])
+            and np.array_equal(view[f, 9:], H[:3, 3])
+        ):
+            return None
+    return view
+
+
+def _robot_views(ws: np.ndarray, nq: int, nv: int, mq: int, mv: int):
+    """Views ``(q, v, qm, vm, M, h, S)`` of a robot's buffer array ``ws``.
+
+    ``q``, ``v``: control coordinates; ``qm``, ``vm``: the model's; ``M`` (nv,
+    nv), ``h``: dynamics in control coordinates; ``S`` (mv, nv): the actuator
+    map ``qm = S q`` (identity when there is none). The controller's compiled
+    tick reads the same layout (``papc._tick._robot_split``).
+    """
+    out = []
+    o = 0
+    for shape in ((nq,), (nv,), (mq,), (mv,), (nv, nv), (nv,), (mv, nv)):
+        size = int(np.prod(shape))
+        out.append(ws[o : o + size].reshape(shape))
+        o += size
+    return tuple(out)
+
+
 # --------------------------------------------------------------------------- #
 # the robot
 # --------------------------------------------------------------------------- #
@@ -358,26 +413,29 @@ class Robot:
         self.actuator_map = actuator_map
         self._S = actuator_map.S if actuator_map is not None else None
         self._S_inv = np.linalg.inv(self._S) if self._S is not None else None
-        self._S_or_eye = (
-            np.eye(model.nv) if self._S is None else np.ascontiguousarray(self._S)
-        )
         self._model_gravity = model.gravity.linear.copy()
         self.gravity = gravity
         self.nq = model.nq
         self.nv = model.nv
         self._frame_names = tuple(f.name for f in model.frames)
         self._need_com = False
-        self.M = np.zeros((self.nv, self.nv))
-        self.h = np.zeros(self.nv)
+        # the per-tick buffers, views of one array that the controller's fused
+        # tick reads whole: [q v qm vm M h S] (papc._tick reads the same layout)
+        nq, nv, mq, mv = self.nq, self.nv, model.nq, model.nv
+        self._ws = np.zeros(nq + nv + mq + mv + nv * nv + nv + mv * nv)
+        ws_views = _robot_views(self._ws, nq, nv, mq, mv)
+        self._q_buf, self._v_buf, self._qm, self._vm, self.M, self.h = ws_views[:6]
+        self._S_or_eye = ws_views[6]
+        self._S_or_eye[:] = np.eye(mv) if self._S is None else self._S
+        self._qm[:] = pin.neutral(model)
         self.q = pin.neutral(model) if self._S is None else np.zeros(self.nq)
         self.v = np.zeros(self.nv)
-        self._qm = pin.neutral(model)
-        self._vm = np.zeros(model.nv)
+        # Pinocchio's buffers as NumPy views (filled in place by every pass)
+        self._data_views = (self.data.J, self.data.dJ, self.data.M, self.data.nle)
+        self._oMf_block = _placements_view(self.data, model.nframes)
         il = np.tril_indices(self.nv, -1)
         self._il = np.ravel_multi_index(il, (self.nv, self.nv))
         self._iu = np.ravel_multi_index(il[::-1], (self.nv, self.nv))
-        self._q_buf = np.zeros(self.nq)
-        self._v_buf = np.zeros(self.nv)
         self.updates = 0
         self._jac_cache: dict[int, np.ndarray] = {}
         self._jacdot_cache: dict[int, np.ndarray] = {}
@@ -555,7 +613,7 @@ class Robot:
 
     def update_unchecked(self, q: np.ndarray, v: np.ndarray) -> None:
         """:meth:`update` without input checks, for a hot loop that checked already."""
-        model, data = self.model, self.data
+        data = self.data
         # copies: the caller may reuse its arrays (a simulator's double buffer)
         self.q = self._q_buf
         self.v = self._v_buf
@@ -569,13 +627,7 @@ class Robot:
             vm = np.dot(self._S, v, out=self._vm)
         else:
             qm, vm = q, v
-        pin.computeJointJacobiansTimeVariation(model, data, qm, vm)
-        pin.updateFramePlacements(model, data)
-        pin.crba(model, data, qm)
-        pin.nonLinearEffects(model, data, qm, vm)
-        if self._need_com:
-            pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
-            pin.centerOfMass(model, data, qm, vm, False)
+        self._pinocchio_pass(qm, vm)
         # crba fills the upper triangle only: mirror it (and map to actuators)
         if _kernel.HAVE_NUMBA:
             _kernel.finish_update(
@@ -592,6 +644,24 @@ class Robot:
                 np.dot(self._S.T, M @ self._S, out=M)
                 np.dot(self._S.T, data.nle, out=self.h)
         self.updates += 1
+
+    def _pinocchio_pass(self, qm: np.ndarray, vm: np.ndarray) -> None:
+        """The Pinocchio calls of a tick at model coordinates ``(qm, vm)``.
+
+        Jacobians and their time variation, frame placements, crba (upper
+        triangle in ``data.M``), nonlinear effects and, when a task asks, the
+        centre-of-mass terms. :meth:`update_unchecked` and the controller's fused
+        tick both call it; the caller clears the Jacobian caches and finishes
+        ``M`` and ``h``.
+        """
+        model, data = self.model, self.data
+        pin.computeJointJacobiansTimeVariation(model, data, qm, vm)
+        pin.updateFramePlacements(model, data)
+        pin.crba(model, data, qm)
+        pin.nonLinearEffects(model, data, qm, vm)
+        if self._need_com:
+            pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
+            pin.centerOfMass(model, data, qm, vm, False)
 
     # ----------------------------------------------------- cached readers
     def _map(self, J: np.ndarray) -> np.ndarray:

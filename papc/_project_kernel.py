@@ -1,0 +1,620 @@
+"""Allocation-free compiled projection kernel (numba), a drop-in for the old one.
+
+:func:`project_and_integrate` computes what
+:func:`papc._kernel.project_and_integrate` computes (the Cholesky fast path of
+:func:`papc.priority.project`, ``Gamma v``, ``dGamma/dt v``, ``N_{k+1}``, the
+per-level singular values and the eq. (31) update of ``zbar``) with the same
+formulas, gates and return value, but without allocating: every intermediate
+lives in a caller-owned float64 ``scratch`` vector of length
+:func:`scratch_size`, the small products are explicit loops (no BLAS call
+overhead on 3 x 6 matrices) and the extreme eigenvalues of ``A_i = Jbar_i
+Jbar_i^T`` come from a cyclic Jacobi routine (:func:`_sym_eig_extremes`) instead
+of LAPACK. Results agree with the old kernel to round-off.
+
+Choices made for speed (each measured on a 3 + 3 row, 6 joint stack):
+
+* The scratch matrices are addressed by index arithmetic on 1-D slices (row
+  major, explicit leading dimension): a numba ``reshape`` costs about 0.1 us.
+* Products are written as updates of contiguous rows (``C[r] += x B[q]``), which
+  the compiler vectorizes; a dot-product loop cannot be reordered without
+  fast-math and waits on every addition. Where a reduction is unavoidable
+  (``A = Jbar Jbar^T``) it is split into four partial sums.
+* ``Jbar`` and ``dJbar`` are computed in one pass, and so are ``N`` and ``dN``.
+* Work no output depends on is skipped: the last level needs neither ``Z``,
+  ``dP0`` nor the ``dN`` update.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ._kernel import _jit
+
+__all__ = ["project_and_integrate", "scratch_size"]
+
+_EPS = 2.220446049250313e-16
+_MAX_SWEEPS = 60
+"""Cap on Jacobi sweeps (only reached on garbage input): 12 x 12 needs about 8."""
+
+
+def scratch_size(m: int, n: int) -> int:
+    """Length of the float64 ``scratch`` vector :func:`project_and_integrate` needs.
+
+    Args:
+        m: Total number of task rows (rows of ``J``, all levels).
+        n: Number of joints (columns of ``J``).
+
+    Returns:
+        The number of float64 entries, ``n^2 + 3 m n + 3 m^2 + 2 m``.
+    """
+    return n * n + 3 * m * n + 3 * m * m + 2 * m
+
+
+# ---------------------------------------------------------------- eigenvalues
+@_jit
+def _jacobi_angle(app, aqq, apq):  # pragma: no cover - compiled
+    """``(t, c, s)``: tangent, cosine, sine of the rotation that zeroes ``apq``.
+
+    ``t`` is the smaller root of ``t^2 + 2 t theta = 1``, ``theta = (aqq - app) /
+    (2 apq)``, written as ``t = 2x / (1 + sqrt(1 + 4x^2))``, ``x = apq / (aqq -
+    app)``. Once the rotations are small (``|x| <= 1e-3``, the later sweeps) the
+    series ``t = x (1 - x^2 + 2 x^4)`` and ``c = 1 - t^2/2 + 3 t^4/8`` are exact to
+    round-off (next terms ``5 x^7`` and ``5 t^6 / 16``) and save two square roots
+    and a division on the critical path. ``apq`` must be nonzero and the entries
+    scaled so that ``h^2`` cannot overflow.
+    """
+    h = aqq - app
+    if abs(apq) <= 1e-3 * abs(h):
+        x = apq / h
+        x2 = x * x
+        t = x * (1.0 - x2 * (1.0 - 2.0 * x2))
+        t2 = t * t
+        c = 1.0 - t2 * (0.5 - 0.375 * t2)
+    else:
+        r = math.sqrt(h * h + 4.0 * apq * apq)
+        w = abs(h) + r  # > 0: apq != 0
+        t = 2.0 * apq / w
+        if h < 0.0:
+            t = -t
+        c = math.sqrt(w / (2.0 * r))  # 1 / sqrt(1 + t^2)
+    return t, c, t * c
+
+
+@_jit
+def _eig3(w, tiny):  # pragma: no cover - compiled
+    """Cyclic Jacobi on a 3 x 3 (row-major ``w``), the six entries in registers."""
+    a00 = w[0]
+    a11 = w[4]
+    a22 = w[8]
+    a01 = w[3]
+    a02 = w[6]
+    a12 = w[7]
+    for _ in range(_MAX_SWEEPS):
+        rotated = False
+        if abs(a01) > tiny:
+            rotated = True
+            t, c, s = _jacobi_angle(a00, a11, a01)
+            a00 -= t * a01
+            a11 += t * a01
+            a01 = 0.0
+            x = c * a02 - s * a12
+            a12 = s * a02 + c * a12
+            a02 = x
+        if abs(a02) > tiny:
+            rotated = True
+            t, c, s = _jacobi_angle(a00, a22, a02)
+            a00 -= t * a02
+            a22 += t * a02
+            a02 = 0.0
+            x = c * a01 - s * a12
+            a12 = s * a01 + c * a12
+            a01 = x
+        if abs(a12) > tiny:
+            rotated = True
+            t, c, s = _jacobi_angle(a11, a22, a12)
+            a11 -= t * a12
+            a22 += t * a12
+            a12 = 0.0
+            x = c * a01 - s * a02
+            a02 = s * a01 + c * a02
+            a01 = x
+        if not rotated:
+            break
+    return min(a00, min(a11, a22)), max(a00, max(a11, a22))
+
+
+@_jit
+def _eig_cyclic(w, m, tiny):  # pragma: no cover - compiled
+    """Cyclic Jacobi on the symmetric m x m row-major ``w`` (in place)."""
+    for _ in range(_MAX_SWEEPS):
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                apq = w[p * m + q]
+                if abs(apq) <= tiny:
+                    continue
+                rotated = True
+                app = w[p * m + p]
+                aqq = w[q * m + q]
+                t, c, s = _jacobi_angle(app, aqq, apq)
+                w[p * m + p] = app - t * apq
+                w[q * m + q] = aqq + t * apq
+                w[p * m + q] = 0.0
+                w[q * m + p] = 0.0
+                for k in range(m):
+                    if k != p and k != q:
+                        akp = w[k * m + p]
+                        akq = w[k * m + q]
+                        x = c * akp - s * akq
+                        y = s * akp + c * akq
+                        w[k * m + p] = x
+                        w[p * m + k] = x
+                        w[k * m + q] = y
+                        w[q * m + k] = y
+        if not rotated:
+            break
+    lo = w[0]
+    hi = lo
+    for i in range(1, m):
+        d = w[i * m + i]
+        lo = min(lo, d)
+        hi = max(hi, d)
+    return lo, hi
+
+
+@_jit
+def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
+    """Lowest and highest eigenvalue of a symmetric matrix by cyclic Jacobi.
+
+    Only the lower triangle is read (like ``numpy.linalg.eigvalsh``).
+    Off-diagonal entries at most ``eps max|a_ij| / (8 m)`` count as zero, which
+    moves each eigenvalue by less than ``eps max|a_ij| / 8``; Jacobi rotations are
+    backward stable, so the error is a few ``eps ||A||``.
+
+    Args:
+        a: 1-D float64 array, the m x m matrix row major in ``a[:m*m]``; not
+            modified.
+        m: Matrix size, >= 1.
+        work: 1-D float64 array of at least ``m*m`` entries, overwritten (must
+            not overlap ``a[:m*m]``).
+
+    Returns:
+        ``(lowest, highest)``; both NaN when an entry is NaN or infinite.
+    """
+    scale = 0.0
+    for i in range(m):
+        for j in range(i + 1):
+            x = a[i * m + j]
+            work[i * m + j] = x
+            work[j * m + i] = x
+            x = abs(x)
+            if not x < math.inf:
+                return math.nan, math.nan
+            scale = max(scale, x)
+    if m == 1 or scale == 0.0:
+        return work[0], work[0]
+    # exact power-of-two scaling, only where h^2 + 4 a_pq^2 could overflow or
+    # a_pq^2 underflow
+    e = 0
+    if scale > 2.0**400 or scale < 2.0**-400:
+        e = math.frexp(scale)[1]
+        for i in range(m * m):
+            work[i] = math.ldexp(work[i], -e)
+        scale = math.ldexp(scale, -e)
+    tiny = _EPS * scale / (8.0 * m)
+    if m == 2:
+        lo = work[0]
+        hi = work[3]
+        if abs(work[2]) > tiny:
+            t, c, s = _jacobi_angle(lo, hi, work[2])
+            lo -= t * work[2]
+            hi += t * work[2]
+        lo, hi = min(lo, hi), max(lo, hi)
+    elif m == 3:
+        lo, hi = _eig3(work, tiny)
+    else:
+        lo, hi = _eig_cyclic(work, m, tiny)
+    if e != 0:
+        lo = math.ldexp(lo, e)
+        hi = math.ldexp(hi, e)
+    return lo, hi
+
+
+# ------------------------------------------------------------ linear algebra
+@_jit
+def _cholesky(a, m, shift, low, dinv):  # pragma: no cover - compiled
+    """Lower Cholesky factor of ``A + shift I`` (flat m x m) into ``low``.
+
+    ``dinv`` receives ``1 / L_jj`` (the substitutions multiply by it). False
+    when a pivot is ``<= 0`` (the old kernel's test).
+    """
+    for j in range(m):
+        s = a[j * m + j] + shift
+        for q in range(j):
+            s -= low[j * m + q] * low[j * m + q]
+        if s <= 0.0:
+            return False
+        d = math.sqrt(s)
+        low[j * m + j] = d
+        dinv[j] = 1.0 / d
+        for i in range(j + 1, m):
+            s = a[i * m + j]
+            for q in range(j):
+                s -= low[i * m + q] * low[j * m + q]
+            low[i * m + j] = s / d
+    return True
+
+
+@_jit
+def _solve_t(low, m, dinv, B, r0, n, out, c0):  # pragma: no cover - compiled
+    """``out[:, c0:c0+m] = (A^{-1} B[r0:r0+m, :n])^T`` with ``A = L L^T``.
+
+    ``B`` and ``out`` are 2-D: the transposed solution (``Jbar^T A^-1``, the
+    pseudo-inverse) lands in its columns of ``Gp0``/``Gp`` without a copy. Rows
+    are the outer loop, so the independent columns overlap in the CPU.
+    """
+    for i in range(m):  # forward: L y = b
+        d = dinv[i]
+        for c in range(n):
+            s = B[r0 + i, c]
+            for q in range(i):
+                s -= low[i * m + q] * out[c, c0 + q]
+            out[c, c0 + i] = s * d
+    for i in range(m - 1, -1, -1):  # back: L^T x = y
+        d = dinv[i]
+        for c in range(n):
+            s = out[c, c0 + i]
+            for q in range(i + 1, m):
+                s -= low[q * m + i] * out[c, c0 + q]
+            out[c, c0 + i] = s * d
+
+
+@_jit
+def _solve_t_flat(low, m, dinv, b, n, z):  # pragma: no cover - compiled
+    """:func:`_solve_t` for flat ``b`` (m x n) and ``z`` (n x m): ``z = b^T A^-1``."""
+    for i in range(m):
+        d = dinv[i]
+        for c in range(n):
+            s = b[i * n + c]
+            for q in range(i):
+                s -= low[i * m + q] * z[c * m + q]
+            z[c * m + i] = s * d
+    for i in range(m - 1, -1, -1):
+        d = dinv[i]
+        for c in range(n):
+            s = z[c * m + i]
+            for q in range(i + 1, m):
+                s -= low[q * m + i] * z[c * m + q]
+            z[c * m + i] = s * d
+
+
+@_jit
+def _dot_rows(X, r, Y, s, n):  # pragma: no cover - compiled
+    """``X[r, :n] . Y[s, :n]`` (2-D arrays) with four partial sums."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    q = 0
+    while q + 4 <= n:
+        s0 += X[r, q] * Y[s, q]
+        s1 += X[r, q + 1] * Y[s, q + 1]
+        s2 += X[r, q + 2] * Y[s, q + 2]
+        s3 += X[r, q + 3] * Y[s, q + 3]
+        q += 4
+    while q < n:
+        s0 += X[r, q] * Y[s, q]
+        q += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@_jit
+def _dot_row_vec(X, r, v, n):  # pragma: no cover - compiled
+    """``X[r, :n] . v[:n]`` (2-D ``X``) with four partial sums."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    q = 0
+    while q + 4 <= n:
+        s0 += X[r, q] * v[q]
+        s1 += X[r, q + 1] * v[q + 1]
+        s2 += X[r, q + 2] * v[q + 2]
+        s3 += X[r, q + 3] * v[q + 3]
+        q += 4
+    while q < n:
+        s0 += X[r, q] * v[q]
+        q += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@_jit
+def _dot_flat(x, o, v, n):  # pragma: no cover - compiled
+    """``x[o:o+n] . v[:n]`` (1-D arrays) with four partial sums."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    q = 0
+    while q + 4 <= n:
+        s0 += x[o + q] * v[q]
+        s1 += x[o + q + 1] * v[q + 1]
+        s2 += x[o + q + 2] * v[q + 2]
+        s3 += x[o + q + 3] * v[q + 3]
+        q += 4
+    while q < n:
+        s0 += x[o + q] * v[q]
+        q += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@_jit
+def _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb):  # pragma: no cover - compiled
+    """(4c) for rows ``a:a+m``: ``Gamma = J N``, ``dJb = Jd N + J dN`` in one pass.
+
+    ``dN`` (n x n) and ``dJb`` (m x n) are flat. Row updates along contiguous
+    rows; the loads of ``N`` serve both products.
+    """
+    for r in range(m):
+        ra = a + r
+        o = r * n
+        x = J[ra, 0]
+        xd = Jd[ra, 0]
+        for c in range(n):
+            Gamma[ra, c] = x * N[0, c]
+            dJb[o + c] = xd * N[0, c] + x * dN[c]
+        for q in range(1, n):
+            x = J[ra, q]
+            xd = Jd[ra, q]
+            oq = q * n
+            for c in range(n):
+                y = N[q, c]
+                Gamma[ra, c] += x * y
+                dJb[o + c] += xd * y + x * dN[oq + c]
+
+
+@_jit
+def _dpinv(Gamma, a, dJb, z, P0, m, n, t, dP):  # pragma: no cover - compiled
+    """``dP0 = Z - P0 T`` with ``T = Jbar Z + dJbar P0``, ``P0 = Gp0[:, a:a+m]``.
+
+    The derivative of the exact pseudo-inverse, ``(I - P0 Jbar) dJbar^T A^-1 -
+    P0 dJbar P0``, with ``Z = dJbar^T A^-1``. ``dJb`` (m x n), ``z``, ``dP``
+    (n x m) and ``t`` (m x m) are flat.
+    """
+    for r in range(m):
+        ra = a + r
+        for c in range(m):
+            s0 = 0.0
+            s1 = 0.0
+            q = 0
+            while q + 2 <= n:
+                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r * n + q] * P0[q, a + c]
+                s1 += (
+                    Gamma[ra, q + 1] * z[(q + 1) * m + c]
+                    + dJb[r * n + q + 1] * P0[q + 1, a + c]
+                )
+                q += 2
+            if q < n:
+                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r * n + q] * P0[q, a + c]
+            t[r * m + c] = s0 + s1
+    for r in range(n):
+        for c in range(m):
+            dP[r * m + c] = z[r * m + c]
+        for q in range(m):
+            p = P0[r, a + q]
+            for c in range(m):
+                dP[r * m + c] -= p * t[q * m + c]
+
+
+@_jit
+def _null_update(P0, a, dP, Gamma, dJb, m, n, N, dN, first, last):  # pragma: no cover
+    """(4b): ``N -= P0 Jbar``, and unless ``last``, ``dN -= dP0 Jbar + P0 dJbar``.
+
+    ``P0`` is ``Gp0[:, a:a+m]``, ``Jbar`` is ``Gamma[a:a+m]``; ``dP`` (n x m),
+    ``dJb`` (m x n) and ``dN`` (n x n) are flat. With ``first`` the current
+    ``N`` is ``I`` and ``dN`` is 0 (not read). In place: nothing on the right
+    depends on ``N`` or ``dN``.
+    """
+    for r in range(n):
+        o = r * n
+        if first:
+            for c in range(n):
+                N[r, c] = 1.0 if r == c else 0.0
+            if not last:
+                for c in range(n):
+                    dN[o + c] = 0.0
+        for q in range(m):
+            p = P0[r, a + q]
+            ra = a + q
+            if last:
+                for c in range(n):
+                    N[r, c] -= p * Gamma[ra, c]
+            else:
+                dp = dP[r * m + q]
+                oq = q * n
+                for c in range(n):
+                    y = Gamma[ra, c]
+                    N[r, c] -= p * y
+                    dN[o + c] -= dp * y + p * dJb[oq + c]
+
+
+# --------------------------------------------------------------------- kernel
+@_jit
+def project_and_integrate(
+    J,
+    Jd,
+    v,
+    X,
+    offs,
+    lam2,
+    rel_tol,
+    cond2_max,
+    started,
+    X_prev,
+    C_prev,
+    zbar,
+    Gamma,
+    Gp,
+    Gp0,
+    Gdv,
+    N,
+    zbar_dot,
+    smin,
+    smax,
+    scratch,
+):  # pragma: no cover - compiled
+    """Projection fast path and eq. (31), allocation-free; see the module docstring.
+
+    Arguments, results and return value are those of
+    :func:`papc._kernel.project_and_integrate`, plus ``scratch``.
+
+    Args:
+        J: Stacked task Jacobians (m, n), level ``i`` in rows
+            ``offs[i]:offs[i+1]``.
+        Jd: Their time derivatives (m, n) [1/s].
+        v: Joint velocities (n,).
+        X: Task values (m,).
+        offs: int64 (k + 1,) row offsets of the levels, ``offs[k] == m``.
+        lam2: Squared damping ``lambda^2`` (0: undamped).
+        rel_tol: Relative rank tolerance (scale ``||J_i||_F``).
+        cond2_max: Largest allowed condition number of ``A_i`` (squared
+            condition of ``Jbar_i``).
+        started: False on the first tick: ``zbar = X`` instead of eq. (31).
+        X_prev: (m,) ``X`` of the previous tick, updated.
+        C_prev: (m, m) ``J Gamma^+`` (exact pseudo-inverses) of the previous
+            tick, updated.
+        zbar: (m,) integrated task coordinates, updated by eq. (31).
+        Gamma: (m, n) output ``[Jbar_1; ...; Jbar_k]``.
+        Gp: (n, m) output ``Gamma^+`` (damped when ``lam2 > 0``).
+        Gp0: (n, m) output exact pseudo-inverses.
+        Gdv: (m,) output ``dGamma/dt v``.
+        N: (n, n) output ``N_{k+1}``.
+        zbar_dot: (m,) output ``Gamma v``.
+        smin: (k,) output smallest singular value of each ``Jbar_i``.
+        smax: (k,) output largest singular value of each ``Jbar_i``.
+        scratch: Contiguous 1-D float64 work array of at least
+            ``scratch_size(m, n)`` entries, overwritten.
+
+    Returns:
+        True on success. False when a level is rank deficient or badly
+        conditioned (the accurate path must be taken): the outputs may then be
+        partly written, but ``zbar``, ``X_prev`` and ``C_prev`` are untouched.
+
+    Raises:
+        ValueError: If ``scratch`` is shorter than ``scratch_size(m, n)``.
+    """
+    m_total, n = J.shape
+    k = offs.shape[0] - 1
+    mt = m_total
+    if scratch.shape[0] < n * n + 3 * mt * n + 3 * mt * mt + 2 * mt:
+        raise ValueError("scratch: shorter than scratch_size(m, n)")
+    # flat row-major segments, sized for the largest level (m_i <= m_total)
+    o = 0
+    dN = scratch[o : o + n * n]  # (n, n)
+    o += n * n
+    dJb = scratch[o : o + mt * n]  # (m_i, n)
+    o += mt * n
+    A = scratch[o : o + mt * mt]  # (m_i, m_i): Jbar Jbar^T
+    o += mt * mt
+    L = scratch[o : o + mt * mt]  # (m_i, m_i): Jacobi work, then Cholesky factor
+    o += mt * mt
+    Z = scratch[o : o + n * mt]  # (n, m_i): dJbar^T A^-1
+    o += n * mt
+    dP = scratch[o : o + n * mt]  # (n, m_i): dP0
+    o += n * mt
+    T = scratch[o : o + mt * mt]  # (m_i, m_i): Jbar Z + dJbar P0; then C
+    o += mt * mt
+    dinv = scratch[o : o + mt]  # 1 / diag(L)
+    o += mt
+    dz = scratch[o : o + mt]  # increments of eq. (31)
+    # N (the output) holds the running N_i; Jbar_i is built in Gamma's rows and
+    # P0_i in Gp0's columns, where they belong.
+    if k == 0:
+        for r in range(n):
+            for c in range(n):
+                N[r, c] = 1.0 if r == c else 0.0
+    for i in range(k):
+        a = offs[i]
+        b = offs[i + 1]
+        m = b - a
+        last = i == k - 1
+        # (4c): Jbar = J_i N_i, dJbar = dJ_i N_i + J_i dN_i
+        if i == 0:
+            for r in range(m):
+                for c in range(n):
+                    Gamma[a + r, c] = J[a + r, c]
+                    dJb[r * n + c] = Jd[a + r, c]
+        else:
+            _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb)
+        for r in range(m):
+            for s in range(r + 1):
+                x = _dot_rows(Gamma, a + r, Gamma, a + s, n)
+                A[r * m + s] = x
+                A[s * m + r] = x
+        lo_ev, hi_ev = _sym_eig_extremes(A, m, L)
+        sumsq = 0.0
+        for r in range(a, b):
+            sumsq += _dot_rows(J, r, J, r, n)
+        tau = rel_tol * math.sqrt(sumsq)
+        s_lo = math.sqrt(lo_ev) if lo_ev > 0.0 else 0.0
+        s_hi = math.sqrt(hi_ev) if hi_ev > 0.0 else 0.0
+        smin[i] = s_lo
+        smax[i] = s_hi
+        lo = lo_ev + lam2
+        hi = hi_ev + lam2
+        if not (s_lo > tau and lo > 0.0 and hi <= cond2_max * lo):
+            return False
+        if not (lo_ev > 0.0 and hi_ev <= cond2_max * lo_ev):  # P0 comes from A
+            return False
+        if not _cholesky(A, m, 0.0, L, dinv):
+            return False
+        # exact pseudo-inverse P0 = Jbar^T A^-1 (it builds N_{i+1})
+        _solve_t(L, m, dinv, Gamma, a, n, Gp0, a)
+        if not last:  # only dN_{i+1} needs dP0
+            # dP0 = Z - P0 (Jbar Z + dJbar P0), Z = dJbar^T A^-1
+            _solve_t_flat(L, m, dinv, dJb, n, Z)
+            _dpinv(Gamma, a, dJb, Z, Gp0, m, n, T, dP)
+        if lam2 > 0.0:  # damped least squares for the level's own command
+            if not _cholesky(A, m, lam2, L, dinv):
+                return False
+            _solve_t(L, m, dinv, Gamma, a, n, Gp, a)
+        else:
+            for c in range(n):
+                for r in range(a, b):
+                    Gp[c, r] = Gp0[c, r]
+        for r in range(m):
+            Gdv[a + r] = _dot_flat(dJb, r * n, v, n)
+        # (4b): N_{i+1} = N_i - P0 Jbar, dN_{i+1} = dN_i - (dP0 Jbar + P0 dJbar)
+        _null_update(Gp0, a, dP, Gamma, dJb, m, n, N, dN, i == 0, last)
+    for r in range(mt):
+        zbar_dot[r] = _dot_row_vec(Gamma, r, v, n)
+    # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+ (the exact
+    # pseudo-inverses: with damping, Gp differs from them)
+    C = T  # (m, m)
+    for r in range(mt):
+        o = r * mt
+        x = J[r, 0]
+        for c in range(mt):
+            C[o + c] = x * Gp0[0, c]
+        for q in range(1, n):
+            x = J[r, q]
+            for c in range(mt):
+                C[o + c] += x * Gp0[q, c]
+    if not started:
+        for r in range(mt):
+            zbar[r] = X[r]
+    else:
+        for i in range(k):
+            a = offs[i]
+            b = offs[i + 1]
+            for r in range(a, b):
+                s = X[r] - X_prev[r]
+                for c in range(a):
+                    s -= 0.5 * (C[r * mt + c] + C_prev[r, c]) * dz[c]
+                dz[r] = s
+                zbar[r] += s
+    for r in range(mt):
+        for c in range(mt):
+            C_prev[r, c] = C[r * mt + c]
+        X_prev[r] = X[r]
+    return True

@@ -1,0 +1,206 @@
+"""The fused compiled tick (papc._tick) against the NumPy path, feature by feature.
+
+Each test runs the same stack on both backends over many ticks and compares
+everything the tick produces, and checks that the compiled path really took the
+feature (so that a silent fallback to Python could not make the test pass).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import papc
+from papc import _tick
+from papc.commands import Constant, FromCallable, Sinusoid
+from papc.controller import Controller, Gains, Level, Posture
+
+_R_REF = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def _trajectory(robot, q0, count, dt, seed=0):
+    """A smooth joint motion about q0 (q, v per tick)."""
+    rng = np.random.default_rng(seed)
+    amp = 0.2 * rng.random(robot.nv)
+    w = 2 * np.pi * (0.5 + rng.random(robot.nv))
+    for i in range(count):
+        t = i * dt
+        yield q0 + amp * np.sin(w * t), amp * w * np.cos(w * t), t
+
+
+def _compare(a, b, robot, q0, ticks=400, dt=1e-3, every=None):
+    """Run both controllers; compare torques and the tick's quantities."""
+    worst = 0.0
+    for i, (q, v, t) in enumerate(_trajectory(robot, q0, ticks, dt)):
+        if every is not None:
+            every(i, a, b)
+        ra, rb = a.step(q, v, t), b.step(q, v, t)
+        scale = max(1.0, np.abs(ra.tau).max())
+        worst = max(worst, np.abs(ra.tau - rb.tau).max() / scale)
+        for name in ("x", "zbar", "zbar_dot", "periodic", "aperiodic", "zdd_ref"):
+            np.testing.assert_allclose(
+                getattr(rb, name), getattr(ra, name), rtol=0, atol=1e-8, err_msg=name
+            )
+        assert ra.saturated == rb.saturated
+        assert ra.separation_active == rb.separation_active
+        np.testing.assert_allclose(rb.tau_unsaturated, ra.tau_unsaturated, atol=1e-7)
+    assert worst <= 1e-9
+    return worst
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return papc.load_robot(
+        "panda", locked_joints=("panda_finger_joint1", "panda_finger_joint2")
+    )
+
+
+Q0 = np.array([0.1, -0.6, 0.1, -2.2, 0.1, 1.7, 0.7])
+
+
+def _levels(cmd_kind="sum"):
+    if cmd_kind == "sum":  # two sinusoids and a constant: compiled
+        cmd = (
+            Sinusoid([0.02, 0.01, 0.0], period=0.7)
+            + Sinusoid([0.0, 0.01, 0.02], period=0.3, phase=1.0)
+            + Constant([0.4, 0.1, 0.5])
+        )
+    else:  # a callable: evaluated in Python
+        cmd = FromCallable(lambda t: [0.4 + 0.02 * np.sin(3 * t), 0.1, 0.5], dim=3)
+    return [
+        Level(papc.FramePosition("panda_hand"), gains=Gains(400.0, 40.0), command=cmd),
+        Level(
+            papc.FrameOrientation("panda_hand", reference=_R_REF),
+            periodic=Gains(100.0, 20.0),
+            aperiodic=Gains(25.0, 10.0),
+            period=0.05,
+            rho=2.0,
+            periodic_command=Sinusoid([0.2, 0.0, 0.1], period=0.05),
+            aperiodic_command=Sinusoid([0.0, 0.05, 0.0], period=0.41, offset=0.01),
+        ),
+    ]
+
+
+def test_fused_path_is_taken(panda):
+    c = Controller(panda, _levels(), 1e-3, backend="numba")
+    assert c._fused
+    assert not c._python_tasks
+    assert c._py_cmds == []  # every command compiled
+    assert c._I[_tick.H_NC] == 2 * 3 + 3 + 3  # sum: 2 terms x 3 rows; 2 sinusoids
+    c2 = Controller(panda, _levels("callable"), 1e-3, backend="numba")
+    assert len(c2._py_cmds) == 1
+
+
+@pytest.mark.parametrize("cmd_kind", ["sum", "callable"])
+def test_commands_and_separation(panda, cmd_kind):
+    kw = dict(null_space=Posture(kp=10.0, kv=3.0), separation_start=0.15)
+    a = Controller(panda, _levels(cmd_kind), 1e-3, backend="numpy", **kw)
+    b = Controller(panda, _levels(cmd_kind), 1e-3, backend="numba", **kw)
+    _compare(a, b, panda, Q0)
+    assert b.separation_active
+    assert np.abs(b.aperiodic).max() > 1e-4  # the filter split something
+
+
+def test_runtime_changes_reach_the_kernel(panda):
+    """rho, zbar_leak and reset() set in Python act on the compiled tick."""
+    kw = dict(null_space=Posture(kp=10.0, kv=3.0))
+
+    def levels():
+        posture = papc.JointPosture(["panda_joint1"])
+        return [*_levels(), Level(posture, gains=Gains(4, 2), command=[0.1])]
+
+    a = Controller(panda, levels(), 1e-3, backend="numpy", **kw)
+    b = Controller(panda, levels(), 1e-3, backend="numba", **kw)
+
+    def change(i, a, b):
+        if i == 100:
+            for c in (a, b):
+                c.pasf(1).rho = 0.3
+                c.zbar_leak = 5.0
+        if i == 250:
+            for c in (a, b):
+                c.reset()
+
+    _compare(a, b, panda, Q0, every=change)
+    assert b.pasf(1).ticks == 150  # reset at tick 250 of 400
+
+
+def test_saturation(panda):
+    kw = dict(torque_limit=np.full(7, 3.0))
+    a = Controller(panda, _levels(), 1e-3, backend="numpy", **kw)
+    b = Controller(panda, _levels(), 1e-3, backend="numba", **kw)
+    with pytest.warns(papc.SaturationWarning):
+        _compare(a, b, panda, Q0, ticks=100)
+    assert a.saturation_count == b.saturation_count > 0
+    assert np.abs(b._tau_buf).max() <= 3.0
+
+
+def test_python_task_between_stages(panda):
+    """A task type the kernel does not know (CoM) is filled between the stages."""
+
+    def levels():
+        return [
+            Level(papc.FramePosition("panda_hand"), gains=Gains(100.0, 20.0)),
+            Level(papc.CenterOfMass(axes="xy"), gains=Gains(50.0, 10.0)),
+        ]
+
+    a = Controller(panda, levels(), 1e-3, backend="numpy")
+    b = Controller(panda, levels(), 1e-3, backend="numba")
+    assert b._fused and len(b._python_tasks) == 1
+    _compare(a, b, panda, Q0, ticks=100)
+
+
+def test_rank_loss_fallback_and_back(panda):
+    """Through a singular stack the fused tick hands the projection to the SVD
+    path and takes it back afterwards, with the same numbers as NumPy."""
+
+    def levels():
+        return [
+            Level(papc.FramePosition("panda_hand", axes="x"), gains=Gains(100.0, 20.0)),
+            Level(papc.FramePosition("panda_hand", axes="x"), gains=Gains(50.0, 10.0)),
+        ]
+
+    a = Controller(panda, levels(), 1e-3, backend="numpy")
+    b = Controller(panda, levels(), 1e-3, backend="numba")
+    with pytest.warns(papc.RankLossWarning):
+        _compare(a, b, panda, Q0, ticks=20)
+    assert b.rank_deficient.tolist() == [False, True]
+    assert b._proj is not None  # the SVD path ran
+
+
+def test_actuator_map_testbed():
+    """The testbed (actuator map, two frames, relative task) on the fused path."""
+    from papc import experiment
+
+    a = experiment.build("proposed", dt=1e-3, t0=-3.2, t1=1.0, backend="numpy")
+    b = experiment.build("proposed", dt=1e-3, t0=-3.2, t1=1.0, backend="numba")
+    assert b.controller._fused
+    assert b.controller._I[_tick.H_MAPPED] == 1
+    la = a.simulator.run(a.q0, a.v0, a.t0, a.t1)
+    lb = b.simulator.run(b.q0, b.v0, b.t0, b.t1)
+    np.testing.assert_allclose(lb.q, la.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lb.tau, la.tau, rtol=0, atol=1e-7)
+
+
+def test_frame_placements_view(panda):
+    """The (nframes, 12) view of Pinocchio's oMf follows every update."""
+    block = panda._oMf_block
+    assert block is not None and block.shape == (panda.model.nframes, 12)
+    pin.seed(3)
+    for _ in range(5):
+        q = pin.randomConfiguration(panda.model)
+        panda.update(q, np.zeros(panda.nv))
+        for f in range(panda.model.nframes):
+            M = panda.data.oMf[f]
+            np.testing.assert_array_equal(block[f, :9].reshape(3, 3).T, M.rotation)
+            np.testing.assert_array_equal(block[f, 9:], M.translation)
+
+
+def test_frames_read_one_by_one_without_the_view(panda, monkeypatch):
+    """Where the placements view is unavailable, frames are read in Python."""
+    monkeypatch.setattr(panda, "_oMf_block", None)
+    a = Controller(panda, _levels(), 1e-3, backend="numpy")
+    b = Controller(panda, _levels(), 1e-3, backend="numba")
+    assert b._read_frames and b._I[_tick.H_BLOCK] == 0
+    _compare(a, b, panda, Q0, ticks=50)
