@@ -37,7 +37,16 @@ from ._kernel import _jit
 from ._project_kernel import project_and_integrate
 from .tasks import _compiled
 
-__all__ = ["ACTIVE", "ALL", "FALLBACK", "SATURATED", "Layout", "begin", "tick"]
+__all__ = [
+    "ACTIVE",
+    "ALL",
+    "FALLBACK",
+    "SATURATED",
+    "Layout",
+    "begin",
+    "tick",
+    "tick_com",
+]
 
 # stages (bits of tick's first argument)
 TASKS = 1
@@ -52,7 +61,7 @@ ACTIVE = 4  # the separated law ran (t >= separation_start)
 # header of I: sizes and flags
 H_M, H_N, H_K, H_NF, H_NE, H_NSEP, H_NC, H_NPACK = range(8)
 H_NQ, H_MQ, H_MV, H_MAPPED = range(8, 12)
-H_STARTED, H_TAKE_QREF, H_HAS_START, H_HAS_LIMIT, H_BLOCK = range(12, 17)
+H_STARTED, H_TAKE_QREF, H_HAS_START, H_HAS_LIMIT, H_BLOCK, H_COM = range(12, 18)
 H_FOFF = 20  # offsets of the float fields in W
 # float fields
 (
@@ -113,7 +122,7 @@ H_IOFF = H_FOFF + N_FLOAT  # offsets of the int fields in I
 N_INT = 10
 HEADER = H_IOFF + N_INT
 # scalars in F_SCAL
-S_LAM2, S_RELTOL, S_COND2, S_LEAKDT, S_START, S_DT = range(6)
+S_LAM2, S_RELTOL, S_COND2, S_LEAKDT, S_START, S_DT, S_MASS = range(7)
 
 
 class Layout:
@@ -267,13 +276,60 @@ def _commands(t, W, I, m):  # pragma: no cover - compiled
 
 
 @_jit
-def tick(stage, t, W, I, rw, Jdata, dJdata, M_raw, nle, oMf):  # pragma: no cover
+def tick(stage, t, W, I, rw, oMf, Jdata, dJdata, M_raw, nle):  # pragma: no cover
     """The stages ``stage`` (bits) of one tick; returns the result bits.
 
     ``oMf``: Pinocchio's frame placements as an (nframes, 12) view (rotation
     column-major, translation), read when ``I[H_BLOCK]``; otherwise the caller
     wrote the frames' homogeneous matrices into the ``F_H`` field.
     """
+    return _tick(stage, t, W, I, rw, Jdata, dJdata, M_raw, nle, oMf, Jdata, Jdata, nle)
+
+
+@_jit
+def tick_com(
+    stage, t, W, I, rw, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com
+):  # pragma: no cover
+    """:func:`tick` for a stack with centre-of-mass tasks.
+
+    ``Ag``, ``dAg``: Pinocchio's centroidal map and its time variation (6,
+    nv_model); ``com``: ``data.com[0]``.
+    """
+    return _tick(stage, t, W, I, rw, Jdata, dJdata, M_raw, nle, oMf, Ag, dAg, com)
+
+
+@_jit
+def _com_rows(plan, X, J, Jd, S, mapped, Ag, dAg, com, mass):  # pragma: no cover
+    """Rows of the CENTER_OF_MASS entries: ``J_com = Ag[:3] S / m`` (and dJ)."""
+    n = J.shape[1]
+    nvm = Ag.shape[1]
+    inv = 1.0 / mass
+    for e in range(plan.shape[0]):
+        if plan[e, 0] != _compiled.CENTER_OF_MASS:
+            continue
+        row = plan[e, 3]
+        for kk in range(plan[e, 4]):
+            ax = plan[e, 5 + kk]
+            r = row + kk
+            X[r] = com[ax]
+            for c in range(n):
+                if mapped:
+                    sj = 0.0
+                    sd = 0.0
+                    for j in range(nvm):
+                        sj += Ag[ax, j] * S[j, c]
+                        sd += dAg[ax, j] * S[j, c]
+                else:
+                    sj = Ag[ax, c]
+                    sd = dAg[ax, c]
+                J[r, c] = sj * inv
+                Jd[r, c] = sd * inv
+
+
+@_jit
+def _tick(
+    stage, t, W, I, rw, Jdata, dJdata, M_raw, nle, oMf, Ag, dAg, com
+):  # pragma: no cover
     m = I[H_M]
     n = I[H_N]
     k = I[H_K]
@@ -288,7 +344,7 @@ def tick(stage, t, W, I, rw, Jdata, dJdata, M_raw, nle, oMf):  # pragma: no cove
     N = _fm(W, I, F_N, n, n)
     ns = _fm(W, I, F_NS, 3, n)
     rank_def = _iv(I, I_RANKDEF, k)
-    scal = _fv(W, I, F_SCAL, 6)
+    scal = _fv(W, I, F_SCAL, 7)
     if stage & TASKS:
         _kernel.finish_update(M_raw, nle, S, I[H_MAPPED] != 0, M, h)
         nf = I[H_NF]
@@ -320,9 +376,10 @@ def tick(stage, t, W, I, rw, Jdata, dJdata, M_raw, nle, oMf):  # pragma: no cove
             dJ6,
         )
         ne = I[H_NE]
-        _compiled.fill_tasks(
-            _im(I, I_PLAN, ne, 9), _fm(W, I, F_REFS, ne, 9), H, J6, dJ6, q, v, X, J, Jd
-        )
+        plan = _im(I, I_PLAN, ne, 9)
+        _compiled.fill_tasks(plan, _fm(W, I, F_REFS, ne, 9), H, J6, dJ6, q, v, X, J, Jd)
+        if I[H_COM]:
+            _com_rows(plan, X, J, Jd, S, I[H_MAPPED] != 0, Ag, dAg, com, scal[S_MASS])
     if stage & PROJECT:
         offs = _iv(I, I_OFFS, k + 1)
         scratch = W[I[H_FOFF + F_SCRATCH] : I[H_FOFF + F_SCRATCH + 1]]

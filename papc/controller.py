@@ -809,8 +809,9 @@ class Controller:
         """
         robot = self.robot
         W, I, rw = self._W, self._I, self._robot_ws
-        Jdata, dJdata, M_raw, nle = self._data_views
+        views = self._data_views
         P = self._oMf_block
+        tick = self._tick_fn
         _tick.begin(rw, I, q, v)
         robot._jac_cache.clear()
         robot._jacdot_cache.clear()
@@ -825,14 +826,14 @@ class Controller:
                 cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
         first = not I[_tick.H_STARTED]
         if self._python_tasks:
-            _tick.tick(_tick.TASKS, t, W, I, rw, Jdata, dJdata, M_raw, nle, P)
+            tick(_tick.TASKS, t, W, I, rw, P, *views)
             X, J, Jd = self._x, self._J, self._Jd
             for task, sl in self._python_tasks:
                 task.fill(X[sl], J[sl], Jd[sl])
             stages = _tick.PROJECT | _tick.REST
         else:
             stages = _tick.ALL
-        code = _tick.tick(stages, t, W, I, rw, Jdata, dJdata, M_raw, nle, P)
+        code = tick(stages, t, W, I, rw, P, *views)
         if code & _tick.FALLBACK:  # a level needs the accurate (SVD) projection
             self._numpy_projection(self._J, self._Jd, robot.v, self._x, t)
             if self._leak_dt and self._started:
@@ -841,7 +842,7 @@ class Controller:
                 self._started = True
                 if I[_tick.H_TAKE_QREF]:
                     self._ns[2] = robot.q
-            code = _tick.tick(_tick.REST, t, W, I, rw, Jdata, dJdata, M_raw, nle, P)
+            code = tick(_tick.REST, t, W, I, rw, P, *views)
         elif self._proj is not None:
             self._proj = None
             self._rank_lost = [False] * len(self.levels)
@@ -886,9 +887,10 @@ class Controller:
         T = _tick
         lay = T.Layout()
         self._use_plan = self._use_kernel
+        self._fused = self._use_kernel and robot.nq == robot.nv
         if self._use_plan:
             plan, refs, frame_ids, masks, self._python_tasks = _compiled.build_plan(
-                robot, self._task_slices
+                robot, self._task_slices, com=self._fused
             )
         else:
             plan = np.zeros((0, 9), dtype=np.int64)
@@ -954,7 +956,7 @@ class Controller:
             (T.F_CMD, (nc, 4)),
             (T.F_LIM, (n,)),
             (T.F_SCRATCH, (_project_kernel.scratch_size(m, n),)),
-            (T.F_SCAL, (6,)),
+            (T.F_SCAL, (7,)),
             (T.F_PPAR, (len(seps), 3)),
             (T.F_PERIOD, (len(seps),)),
             (T.F_RING, (ring,)),
@@ -1033,6 +1035,8 @@ class Controller:
             0.0 if self.separation_start is None else self.separation_start
         )
         scal[T.S_DT] = self.dt
+        scal[T.S_MASS] = robot.mass
+        I[T.H_COM] = bool((plan[:, 0] == _compiled.CENTER_OF_MASS).any())
         # compiled tasks
         self._frame_ids = frame_ids
         self._H = f(T.F_H)
@@ -1090,10 +1094,14 @@ class Controller:
             o_xi += size
             o_ring += r * 2 * size
             o_pack += d
-        self._fused = self._use_kernel and robot.nq == robot.nv
-        self._stage_tasks_in_python = bool(self._python_tasks)
         self._robot_ws = robot._ws
-        self._data_views = robot._data_views
+        data = robot.data
+        if I[T.H_COM]:  # Pinocchio's centroidal map and CoM, read in place
+            self._tick_fn = _tick.tick_com
+            self._data_views = (*robot._data_views, data.Ag, data.dAg, data.com[0])
+        else:
+            self._tick_fn = _tick.tick
+            self._data_views = robot._data_views
 
     @property
     def _started(self) -> bool:

@@ -136,19 +136,51 @@ def test_saturation(panda):
     assert np.abs(b._tau_buf).max() <= 3.0
 
 
+class _UserPosition(papc.FramePosition):
+    """A task type the kernel does not know (a subclass): filled in Python."""
+
+
 def test_python_task_between_stages(panda):
-    """A task type the kernel does not know (CoM) is filled between the stages."""
+    """A user task type is filled in Python between the compiled stages."""
 
     def levels():
         return [
-            Level(papc.FramePosition("panda_hand"), gains=Gains(100.0, 20.0)),
-            Level(papc.CenterOfMass(axes="xy"), gains=Gains(50.0, 10.0)),
+            Level(_UserPosition("panda_hand"), gains=Gains(100.0, 20.0)),
+            Level(papc.FrameOrientation("panda_hand"), gains=Gains(50.0, 10.0)),
         ]
 
     a = Controller(panda, levels(), 1e-3, backend="numpy")
     b = Controller(panda, levels(), 1e-3, backend="numba")
     assert b._fused and len(b._python_tasks) == 1
     _compare(a, b, panda, Q0, ticks=100)
+
+
+def _coupled(robot):
+    """The robot behind a dense, non-symmetric actuator map (joint couplings)."""
+    nv = robot.nv
+    S = np.eye(nv) + 0.3 * np.tri(nv, nv, -1) - 0.2 * np.tri(nv, nv, -2).T
+    names = tuple(robot.model.names[1:])
+    return papc.Robot(robot.model, actuator_map=papc.ActuatorMap(names, S))
+
+
+@pytest.mark.parametrize("mapped", [False, True])
+def test_center_of_mass_rows_compiled(panda, mapped):
+    """CoM rows from Pinocchio's centroidal map in the kernel, with and without
+    an actuator map."""
+    robot = _coupled(panda) if mapped else panda
+
+    def levels():
+        return [
+            Level(papc.CenterOfMass(axes="xz"), gains=Gains(50.0, 10.0)),
+            Level(papc.FramePosition("panda_hand", axes="y"), gains=Gains(9.0, 3.0)),
+        ]
+
+    a = Controller(robot, levels(), 1e-3, backend="numpy")
+    b = Controller(robot, levels(), 1e-3, backend="numba")
+    assert b._fused and not b._python_tasks and b._I[_tick.H_COM] == 1
+    assert b._I[_tick.H_MAPPED] == int(mapped)
+    _compare(a, b, robot, Q0, ticks=100)
+    assert np.count_nonzero(np.abs(b._J[:2]) > 1e-6) >= 8  # rows that matter
 
 
 def test_rank_loss_fallback_and_back(panda):

@@ -34,6 +34,7 @@ ORIENTATION = 1
 RELATIVE_POSITION = 2
 RELATIVE_ORIENTATION = 3
 POSTURE = 4
+CENTER_OF_MASS = 5  # filled by the fused tick, which has the centroidal map
 PYTHON = 9
 
 
@@ -192,7 +193,7 @@ def fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd):  # pragma: no cover - co
     n = J.shape[1]
     for e in range(plan.shape[0]):
         code = plan[e, 0]
-        if code == PYTHON:
+        if code == PYTHON or code == CENTER_OF_MASS:
             continue
         a = plan[e, 1]
         b = plan[e, 2]
@@ -353,12 +354,15 @@ def fill_tasks(plan, refs, H, J6, dJ6, q, v, X, J, Jd):  # pragma: no cover - co
                     )
 
 
-def build_plan(robot, task_slices):
+def build_plan(robot, task_slices, com: bool = False):
     """Compile the built-in tasks of a stack into plan arrays.
 
     Args:
         robot: The bound robot.
         task_slices: ``(task, row slice)`` pairs, in stacking order.
+        com: Plan :class:`CenterOfMass` tasks as :data:`CENTER_OF_MASS` entries
+            (the caller fills their rows; :func:`fill_tasks` skips them) instead
+            of leaving them to Python.
 
     Returns:
         ``(plan, refs, frame_ids, masks, python_tasks)``: the int plan, the float
@@ -366,6 +370,7 @@ def build_plan(robot, task_slices):
         masks over the model's velocity coordinates, and the ``(task, slice)``
         pairs filled in Python (task types the kernel does not know).
     """
+    from .center_of_mass import CenterOfMass
     from .frame_orientation import FrameOrientation
     from .frame_pose import FramePose
     from .frame_position import FramePosition
@@ -395,6 +400,8 @@ def build_plan(robot, task_slices):
         kind = type(task)
         if kind is FramePosition:
             add(POSITION, fidx(task.frame_id), 0, r0, task.axes)
+        elif kind is CenterOfMass and com:
+            add(CENTER_OF_MASS, 0, 0, r0, task.axes)
         elif kind is FrameOrientation:
             add(ORIENTATION, fidx(task.frame_id), 0, r0, task.axes, ref=task.reference)
         elif kind is FramePose:
