@@ -816,7 +816,7 @@ class Controller:
         robot._jac_cache.clear()
         robot._jacdot_cache.clear()
         robot.updates += 1
-        robot._pinocchio_pass(robot._qm, robot._vm)
+        robot._pinocchio_pass(*self._model_state)
         if self._read_frames:
             H, oMf = self._H, self._oMf
             for k, fid in self._frame_enum:
@@ -824,7 +824,7 @@ class Controller:
         if not self._commands_ready:
             for cmd, buf, sl in self._py_cmds:
                 cmd.evaluate_into(t, buf[0, sl], buf[1, sl], buf[2, sl])
-        first = not I[_tick.H_STARTED]
+        first = self.ticks == 0  # as "not started": reset() zeroes both
         if self._python_tasks:
             tick(_tick.TASKS, t, W, I, rw, P, *views)
             X, J, Jd = self._x, self._J, self._Jd
@@ -1095,6 +1095,7 @@ class Controller:
             o_ring += r * 2 * size
             o_pack += d
         self._robot_ws = robot._ws
+        self._model_state = (robot._qm, robot._vm)
         data = robot.data
         if I[T.H_COM]:  # Pinocchio's centroidal map and CoM, read in place
             self._tick_fn = _tick.tick_com

@@ -309,6 +309,13 @@ def _validate_urdf(
                     )
 
 
+# the per-tick Pinocchio calls, looked up once
+_JACOBIANS_TV = pin.computeJointJacobiansTimeVariation
+_FRAME_PLACEMENTS = pin.updateFramePlacements
+_CRBA = pin.crba
+_NLE = pin.nonLinearEffects
+
+
 def _placements_view(data: pin.Data, nframes: int) -> np.ndarray | None:
     """All frame placements ``data.oMf`` as one (nframes, 12) NumPy view, or None.
 
@@ -660,10 +667,10 @@ class Robot:
         ``M`` and ``h``.
         """
         model, data = self.model, self.data
-        pin.computeJointJacobiansTimeVariation(model, data, qm, vm)
-        pin.updateFramePlacements(model, data)
-        pin.crba(model, data, qm)
-        pin.nonLinearEffects(model, data, qm, vm)
+        _JACOBIANS_TV(model, data, qm, vm)
+        _FRAME_PLACEMENTS(model, data)
+        _CRBA(model, data, qm)
+        _NLE(model, data, qm, vm)
         if self._need_com:
             pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
             pin.centerOfMass(model, data, qm, vm, False)
