@@ -13,8 +13,9 @@ of LAPACK. Results agree with the old kernel to round-off.
 
 Choices made for speed (each measured on a 3 + 3 row, 6 joint stack):
 
-* The scratch matrices are addressed by index arithmetic on 1-D slices (row
-  major, explicit leading dimension): a numba ``reshape`` costs about 0.1 us.
+* ``dN`` and ``dJbar`` are 2-D views of the scratch (one reshape); the small
+  per-level matrices are 1-D slices addressed by index arithmetic (a reshape per
+  matrix and level would cost more than the arithmetic on them).
 * Products are written as updates of contiguous rows (``C[r] += x B[q]``), which
   the compiler vectorizes; a dot-product loop cannot be reordered without
   fast-math and waits on every addition. Where a reduction is unavoidable
@@ -270,12 +271,12 @@ def _solve_t(low, m, dinv, B, r0, n, out, c0):  # pragma: no cover - compiled
 
 
 @_jit
-def _solve_t_flat(low, m, dinv, b, n, z):  # pragma: no cover - compiled
-    """:func:`_solve_t` for flat ``b`` (m x n) and ``z`` (n x m): ``z = b^T A^-1``."""
+def _solve_t_flat(low, m, dinv, B, n, z):  # pragma: no cover - compiled
+    """:func:`_solve_t` into a flat ``z`` (n x m): ``z = B[:m, :n]^T A^-1``."""
     for i in range(m):
         d = dinv[i]
         for c in range(n):
-            s = b[i * n + c]
+            s = B[i, c]
             for q in range(i):
                 s -= low[i * m + q] * z[c * m + q]
             z[c * m + i] = s * d
@@ -329,48 +330,26 @@ def _dot_row_vec(X, r, v, n):  # pragma: no cover - compiled
 
 
 @_jit
-def _dot_flat(x, o, v, n):  # pragma: no cover - compiled
-    """``x[o:o+n] . v[:n]`` (1-D arrays) with four partial sums."""
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    q = 0
-    while q + 4 <= n:
-        s0 += x[o + q] * v[q]
-        s1 += x[o + q + 1] * v[q + 1]
-        s2 += x[o + q + 2] * v[q + 2]
-        s3 += x[o + q + 3] * v[q + 3]
-        q += 4
-    while q < n:
-        s0 += x[o + q] * v[q]
-        q += 1
-    return (s0 + s1) + (s2 + s3)
-
-
-@_jit
 def _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb):  # pragma: no cover - compiled
     """(4c) for rows ``a:a+m``: ``Gamma = J N``, ``dJb = Jd N + J dN`` in one pass.
 
-    ``dN`` (n x n) and ``dJb`` (m x n) are flat. Row updates along contiguous
-    rows; the loads of ``N`` serve both products.
+    Row updates along contiguous rows (``Gamma[r] += J[r, q] N[q]``), which the
+    compiler vectorizes; the loads of ``N`` serve both products.
     """
     for r in range(m):
         ra = a + r
-        o = r * n
         x = J[ra, 0]
         xd = Jd[ra, 0]
         for c in range(n):
             Gamma[ra, c] = x * N[0, c]
-            dJb[o + c] = xd * N[0, c] + x * dN[c]
+            dJb[r, c] = xd * N[0, c] + x * dN[0, c]
         for q in range(1, n):
             x = J[ra, q]
             xd = Jd[ra, q]
-            oq = q * n
             for c in range(n):
                 y = N[q, c]
                 Gamma[ra, c] += x * y
-                dJb[o + c] += xd * y + x * dN[oq + c]
+                dJb[r, c] += xd * y + x * dN[q, c]
 
 
 @_jit
@@ -378,8 +357,8 @@ def _dpinv(Gamma, a, dJb, z, P0, m, n, t, dP):  # pragma: no cover - compiled
     """``dP0 = Z - P0 T`` with ``T = Jbar Z + dJbar P0``, ``P0 = Gp0[:, a:a+m]``.
 
     The derivative of the exact pseudo-inverse, ``(I - P0 Jbar) dJbar^T A^-1 -
-    P0 dJbar P0``, with ``Z = dJbar^T A^-1``. ``dJb`` (m x n), ``z``, ``dP``
-    (n x m) and ``t`` (m x m) are flat.
+    P0 dJbar P0``, with ``Z = dJbar^T A^-1``. ``z``, ``dP`` (n x m) and ``t``
+    (m x m) are flat.
     """
     for r in range(m):
         ra = a + r
@@ -388,14 +367,14 @@ def _dpinv(Gamma, a, dJb, z, P0, m, n, t, dP):  # pragma: no cover - compiled
             s1 = 0.0
             q = 0
             while q + 2 <= n:
-                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r * n + q] * P0[q, a + c]
+                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r, q] * P0[q, a + c]
                 s1 += (
                     Gamma[ra, q + 1] * z[(q + 1) * m + c]
-                    + dJb[r * n + q + 1] * P0[q + 1, a + c]
+                    + dJb[r, q + 1] * P0[q + 1, a + c]
                 )
                 q += 2
             if q < n:
-                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r * n + q] * P0[q, a + c]
+                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r, q] * P0[q, a + c]
             t[r * m + c] = s0 + s1
     for r in range(n):
         for c in range(m):
@@ -410,19 +389,18 @@ def _dpinv(Gamma, a, dJb, z, P0, m, n, t, dP):  # pragma: no cover - compiled
 def _null_update(P0, a, dP, Gamma, dJb, m, n, N, dN, first, last):  # pragma: no cover
     """(4b): ``N -= P0 Jbar``, and unless ``last``, ``dN -= dP0 Jbar + P0 dJbar``.
 
-    ``P0`` is ``Gp0[:, a:a+m]``, ``Jbar`` is ``Gamma[a:a+m]``; ``dP`` (n x m),
-    ``dJb`` (m x n) and ``dN`` (n x n) are flat. With ``first`` the current
-    ``N`` is ``I`` and ``dN`` is 0 (not read). In place: nothing on the right
-    depends on ``N`` or ``dN``.
+    ``P0`` is ``Gp0[:, a:a+m]``, ``Jbar`` is ``Gamma[a:a+m]``, ``dP`` (n x m) is
+    flat. With ``first`` the current ``N`` is ``I`` and ``dN`` is 0 (not read).
+    In place: nothing on the right depends on ``N`` or ``dN``. Row updates as in
+    :func:`_jbar`.
     """
     for r in range(n):
-        o = r * n
         if first:
             for c in range(n):
                 N[r, c] = 1.0 if r == c else 0.0
             if not last:
                 for c in range(n):
-                    dN[o + c] = 0.0
+                    dN[r, c] = 0.0
         for q in range(m):
             p = P0[r, a + q]
             ra = a + q
@@ -431,11 +409,10 @@ def _null_update(P0, a, dP, Gamma, dJb, m, n, N, dN, first, last):  # pragma: no
                     N[r, c] -= p * Gamma[ra, c]
             else:
                 dp = dP[r * m + q]
-                oq = q * n
                 for c in range(n):
                     y = Gamma[ra, c]
                     N[r, c] -= p * y
-                    dN[o + c] -= dp * y + p * dJb[oq + c]
+                    dN[r, c] -= dp * y + p * dJb[q, c]
 
 
 # --------------------------------------------------------------------- kernel
@@ -508,12 +485,13 @@ def project_and_integrate(
     mt = m_total
     if scratch.shape[0] < n * n + 3 * mt * n + 3 * mt * mt + 2 * mt:
         raise ValueError("scratch: shorter than scratch_size(m, n)")
-    # flat row-major segments, sized for the largest level (m_i <= m_total)
-    o = 0
-    dN = scratch[o : o + n * n]  # (n, n)
-    o += n * n
-    dJb = scratch[o : o + mt * n]  # (m_i, n)
-    o += mt * n
+    # dN and dJbar, updated along their rows by vector loops, are 2-D (one
+    # reshape, ~15 ns); the small per-level matrices are flat, row major,
+    # leading dimension m_i, sized for the largest level (m_i <= m_total).
+    DD = scratch[: (n + mt) * n].reshape((n + mt, n))
+    dN = DD[:n]  # (n, n)
+    dJb = DD[n:]  # (m_i, n)
+    o = (n + mt) * n
     A = scratch[o : o + mt * mt]  # (m_i, m_i): Jbar Jbar^T
     o += mt * mt
     L = scratch[o : o + mt * mt]  # (m_i, m_i): Jacobi work, then Cholesky factor
@@ -543,7 +521,7 @@ def project_and_integrate(
             for r in range(m):
                 for c in range(n):
                     Gamma[a + r, c] = J[a + r, c]
-                    dJb[r * n + c] = Jd[a + r, c]
+                    dJb[r, c] = Jd[a + r, c]
         else:
             _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb)
         for r in range(m):
@@ -583,7 +561,7 @@ def project_and_integrate(
                 for r in range(a, b):
                     Gp[c, r] = Gp0[c, r]
         for r in range(m):
-            Gdv[a + r] = _dot_flat(dJb, r * n, v, n)
+            Gdv[a + r] = _dot_row_vec(dJb, r, v, n)
         # (4b): N_{i+1} = N_i - P0 Jbar, dN_{i+1} = dN_i - (dP0 Jbar + P0 dJbar)
         _null_update(Gp0, a, dP, Gamma, dJb, m, n, N, dN, i == 0, last)
     for r in range(mt):

@@ -24,6 +24,12 @@ of ``I`` that the kernel reads. One call of :func:`tick` then does what
 The robot's own buffers (``q``, ``v``, their model-coordinate images, ``M``,
 ``h`` and the actuator map) are one more array, laid out by
 :func:`papc.robot._robot_views` and read here by :func:`_robot_split`.
+
+numba's disk cache (``cache=True``) is keyed on each function's own source
+file: after editing a kernel that :func:`tick` calls (in :mod:`papc._kernel`,
+:mod:`papc._project_kernel` or :mod:`papc.tasks._compiled`) without touching
+this file, delete ``papc/__pycache__/_tick.*.nb[ic]`` or the stale compiled
+tick keeps running. An installed release is unaffected (all files are new).
 """
 
 from __future__ import annotations
