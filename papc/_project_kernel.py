@@ -13,16 +13,28 @@ of LAPACK. Results agree with the old kernel to round-off.
 
 Choices made for speed (each measured on a 3 + 3 row, 6 joint stack):
 
-* ``dN`` and ``dJbar`` are 2-D views of the scratch (one reshape); the small
-  per-level matrices are 1-D slices addressed by index arithmetic (a reshape per
-  matrix and level would cost more than the arithmetic on them).
+* The matrices updated along rows (``dN``, ``dJbar``, ``Z``, ``dP0``, ``C``)
+  are row blocks of one 2-D view of the scratch (one reshape, ~15 ns); the
+  small per-level ``m_i x m_i`` matrices are 1-D slices addressed by index
+  arithmetic.
 * Products are written as updates of contiguous rows (``C[r] += x B[q]``), which
   the compiler vectorizes; a dot-product loop cannot be reordered without
   fast-math and waits on every addition. Where a reduction is unavoidable
-  (``A = Jbar Jbar^T``) it is split into four partial sums.
+  (``A = Jbar Jbar^T``) it is split into independent partial sums.
 * ``Jbar`` and ``dJbar`` are computed in one pass, and so are ``N`` and ``dN``.
+* Levels of 3 rows (positions, the common case) keep ``A``, its Cholesky factor
+  and ``T = Jbar Z + dJbar P0`` in registers (:func:`_gram3`, :func:`_eig3`,
+  :func:`_cholesky3`, :func:`_solve3`, :func:`_dpinv3`, :func:`_null_update3`:
+  the same operations as the general routines); other sizes take the general
+  loops.
 * Work no output depends on is skipped: the last level needs neither ``Z``,
   ``dP0`` nor the ``dN`` update.
+
+Differences from the old kernel: none in the outputs beyond round-off (the
+summation order differs). A NaN or infinite entry in ``J`` made the old
+kernel's ``eigvalsh`` raise ``LinAlgError``; here the eigenvalues come out NaN,
+the gates fail and the kernel returns False, so the caller's accurate path sees
+(and reports) the bad input.
 """
 
 from __future__ import annotations
@@ -35,7 +47,7 @@ __all__ = ["project_and_integrate", "scratch_size"]
 
 _EPS = 2.220446049250313e-16
 _MAX_SWEEPS = 60
-"""Cap on Jacobi sweeps (only reached on garbage input): 12 x 12 needs about 8."""
+"""Safety cap on Jacobi sweeps; 3 x 3 needs about 4, 12 x 12 about 8."""
 
 
 def scratch_size(m: int, n: int) -> int:
@@ -46,9 +58,9 @@ def scratch_size(m: int, n: int) -> int:
         n: Number of joints (columns of ``J``).
 
     Returns:
-        The number of float64 entries, ``n^2 + 3 m n + 3 m^2 + 2 m``.
+        The number of float64 entries, ``(3 n + 2 m) max(n, m) + 3 m^2 + 2 m``.
     """
-    return n * n + 3 * m * n + 3 * m * m + 2 * m
+    return (3 * n + 2 * m) * max(n, m) + 3 * m * m + 2 * m
 
 
 # ---------------------------------------------------------------- eigenvalues
@@ -82,14 +94,34 @@ def _jacobi_angle(app, aqq, apq):  # pragma: no cover - compiled
 
 
 @_jit
-def _eig3(w, tiny):  # pragma: no cover - compiled
-    """Cyclic Jacobi on a 3 x 3 (row-major ``w``), the six entries in registers."""
-    a00 = w[0]
-    a11 = w[4]
-    a22 = w[8]
-    a01 = w[3]
-    a02 = w[6]
-    a12 = w[7]
+def _eig3(a00, a10, a11, a20, a21, a22):  # pragma: no cover - compiled
+    """:func:`_sym_eig_extremes` of the 3 x 3 with this lower triangle.
+
+    The six entries stay in registers (the rotations are serial, so memory
+    round trips would add to the critical path).
+    """
+    scale = 0.0
+    for x in (a00, a10, a11, a20, a21, a22):
+        x = abs(x)
+        if not x < math.inf:
+            return math.nan, math.nan
+        scale = max(scale, x)
+    if scale == 0.0:
+        return 0.0, 0.0
+    a01 = a10
+    a02 = a20
+    a12 = a21
+    e = 0
+    if scale > 2.0**400 or scale < 2.0**-400:  # see _sym_eig_extremes
+        e = math.frexp(scale)[1]
+        a00 = math.ldexp(a00, -e)
+        a11 = math.ldexp(a11, -e)
+        a22 = math.ldexp(a22, -e)
+        a01 = math.ldexp(a01, -e)
+        a02 = math.ldexp(a02, -e)
+        a12 = math.ldexp(a12, -e)
+        scale = math.ldexp(scale, -e)
+    tiny = _EPS * scale / 24.0
     for _ in range(_MAX_SWEEPS):
         rotated = False
         if abs(a01) > tiny:
@@ -121,37 +153,55 @@ def _eig3(w, tiny):  # pragma: no cover - compiled
             a01 = x
         if not rotated:
             break
-    return min(a00, min(a11, a22)), max(a00, max(a11, a22))
+    lo = min(a00, min(a11, a22))
+    hi = max(a00, max(a11, a22))
+    if e != 0:
+        lo = math.ldexp(lo, e)
+        hi = math.ldexp(hi, e)
+    return lo, hi
+
+
+@_jit
+def _jacobi_rotate(w, m, p, q):  # pragma: no cover - compiled
+    """Jacobi rotation of rows/columns ``p < q`` of the flat m x m ``w``.
+
+    Zeroes ``w_pq``. Only the upper triangle of ``w`` is kept up to date (half
+    the stores, no branch in the loops).
+    """
+    apq = w[p * m + q]
+    app = w[p * m + p]
+    aqq = w[q * m + q]
+    t, c, s = _jacobi_angle(app, aqq, apq)
+    w[p * m + p] = app - t * apq
+    w[q * m + q] = aqq + t * apq
+    w[p * m + q] = 0.0
+    for k in range(p):
+        akp = w[k * m + p]
+        akq = w[k * m + q]
+        w[k * m + p] = c * akp - s * akq
+        w[k * m + q] = s * akp + c * akq
+    for k in range(p + 1, q):
+        akp = w[p * m + k]
+        akq = w[k * m + q]
+        w[p * m + k] = c * akp - s * akq
+        w[k * m + q] = s * akp + c * akq
+    for k in range(q + 1, m):
+        akp = w[p * m + k]
+        akq = w[q * m + k]
+        w[p * m + k] = c * akp - s * akq
+        w[q * m + k] = s * akp + c * akq
 
 
 @_jit
 def _eig_cyclic(w, m, tiny):  # pragma: no cover - compiled
-    """Cyclic Jacobi on the symmetric m x m row-major ``w`` (in place)."""
+    """Cyclic (row order) Jacobi on the upper triangle of the flat m x m ``w``."""
     for _ in range(_MAX_SWEEPS):
         rotated = False
         for p in range(m - 1):
             for q in range(p + 1, m):
-                apq = w[p * m + q]
-                if abs(apq) <= tiny:
-                    continue
-                rotated = True
-                app = w[p * m + p]
-                aqq = w[q * m + q]
-                t, c, s = _jacobi_angle(app, aqq, apq)
-                w[p * m + p] = app - t * apq
-                w[q * m + q] = aqq + t * apq
-                w[p * m + q] = 0.0
-                w[q * m + p] = 0.0
-                for k in range(m):
-                    if k != p and k != q:
-                        akp = w[k * m + p]
-                        akq = w[k * m + q]
-                        x = c * akp - s * akq
-                        y = s * akp + c * akq
-                        w[k * m + p] = x
-                        w[p * m + k] = x
-                        w[k * m + q] = y
-                        w[q * m + k] = y
+                if abs(w[p * m + q]) > tiny:
+                    _jacobi_rotate(w, m, p, q)
+                    rotated = True
         if not rotated:
             break
     lo = w[0]
@@ -167,10 +217,13 @@ def _eig_cyclic(w, m, tiny):  # pragma: no cover - compiled
 def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
     """Lowest and highest eigenvalue of a symmetric matrix by cyclic Jacobi.
 
-    Only the lower triangle is read (like ``numpy.linalg.eigvalsh``).
-    Off-diagonal entries at most ``eps max|a_ij| / (8 m)`` count as zero, which
-    moves each eigenvalue by less than ``eps max|a_ij| / 8``; Jacobi rotations are
-    backward stable, so the error is a few ``eps ||A||``.
+    Only the lower triangle is read (like ``numpy.linalg.eigvalsh``). Sweeps in
+    row order until no off-diagonal entry exceeds ``eps max|a_ij| / (8 m)``
+    (dropping those moves each eigenvalue by less than ``eps max|a_ij| / 8``);
+    Jacobi rotations are backward stable, so the error is a few ``eps ||A||``
+    (measured: below ``3e-15 ||A||`` for m <= 12). Entries beyond ``2^+-400``
+    are first scaled by an exact power of two. m = 3 runs in registers
+    (:func:`_eig3`).
 
     Args:
         a: 1-D float64 array, the m x m matrix row major in ``a[:m*m]``; not
@@ -182,12 +235,13 @@ def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
     Returns:
         ``(lowest, highest)``; both NaN when an entry is NaN or infinite.
     """
+    if m == 3:
+        return _eig3(a[0], a[3], a[4], a[6], a[7], a[8])
     scale = 0.0
     for i in range(m):
         for j in range(i + 1):
             x = a[i * m + j]
-            work[i * m + j] = x
-            work[j * m + i] = x
+            work[j * m + i] = x  # the routines below keep the upper triangle
             x = abs(x)
             if not x < math.inf:
                 return math.nan, math.nan
@@ -199,20 +253,19 @@ def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
     e = 0
     if scale > 2.0**400 or scale < 2.0**-400:
         e = math.frexp(scale)[1]
-        for i in range(m * m):
-            work[i] = math.ldexp(work[i], -e)
+        for i in range(m):
+            for j in range(i, m):
+                work[i * m + j] = math.ldexp(work[i * m + j], -e)
         scale = math.ldexp(scale, -e)
     tiny = _EPS * scale / (8.0 * m)
     if m == 2:
         lo = work[0]
         hi = work[3]
-        if abs(work[2]) > tiny:
-            t, c, s = _jacobi_angle(lo, hi, work[2])
-            lo -= t * work[2]
-            hi += t * work[2]
+        if abs(work[1]) > tiny:
+            t, _, _ = _jacobi_angle(lo, hi, work[1])
+            lo -= t * work[1]
+            hi += t * work[1]
         lo, hi = min(lo, hi), max(lo, hi)
-    elif m == 3:
-        lo, hi = _eig3(work, tiny)
     else:
         lo, hi = _eig_cyclic(work, m, tiny)
     if e != 0:
@@ -271,22 +324,143 @@ def _solve_t(low, m, dinv, B, r0, n, out, c0):  # pragma: no cover - compiled
 
 
 @_jit
-def _solve_t_flat(low, m, dinv, B, n, z):  # pragma: no cover - compiled
-    """:func:`_solve_t` into a flat ``z`` (n x m): ``z = B[:m, :n]^T A^-1``."""
-    for i in range(m):
-        d = dinv[i]
-        for c in range(n):
-            s = B[i, c]
-            for q in range(i):
-                s -= low[i * m + q] * z[c * m + q]
-            z[c * m + i] = s * d
-    for i in range(m - 1, -1, -1):
-        d = dinv[i]
-        for c in range(n):
-            s = z[c * m + i]
-            for q in range(i + 1, m):
-                s -= low[q * m + i] * z[c * m + q]
-            z[c * m + i] = s * d
+def _gram3(G, a, n):  # pragma: no cover - compiled
+    """Lower triangle of ``G[a:a+3, :n] G[a:a+3, :n]^T``: six independent sums."""
+    s00 = 0.0
+    s10 = 0.0
+    s11 = 0.0
+    s20 = 0.0
+    s21 = 0.0
+    s22 = 0.0
+    for q in range(n):
+        g0 = G[a, q]
+        g1 = G[a + 1, q]
+        g2 = G[a + 2, q]
+        s00 += g0 * g0
+        s10 += g1 * g0
+        s11 += g1 * g1
+        s20 += g2 * g0
+        s21 += g2 * g1
+        s22 += g2 * g2
+    return s00, s10, s11, s20, s21, s22
+
+
+@_jit
+def _cholesky3(a00, a10, a11, a20, a21, a22, shift):  # pragma: no cover - compiled
+    """:func:`_cholesky` of a 3 x 3 in registers (same operations, same order).
+
+    Returns ``(ok, (l00, l10, l11, l20, l21, l22, 1/l00, 1/l11, 1/l22))``.
+    """
+    fail = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    s = a00 + shift
+    if s <= 0.0:
+        return False, fail
+    l00 = math.sqrt(s)
+    l10 = a10 / l00
+    l20 = a20 / l00
+    s = a11 + shift - l10 * l10
+    if s <= 0.0:
+        return False, fail
+    l11 = math.sqrt(s)
+    l21 = (a21 - l20 * l10) / l11
+    s = a22 + shift - l20 * l20 - l21 * l21
+    if s <= 0.0:
+        return False, fail
+    l22 = math.sqrt(s)
+    return True, (l00, l10, l11, l20, l21, l22, 1.0 / l00, 1.0 / l11, 1.0 / l22)
+
+
+@_jit
+def _solve3(f, B, r0, n, out, c0):  # pragma: no cover - compiled
+    """:func:`_solve_t` for m = 3 with the factor ``f`` of :func:`_cholesky3`."""
+    _, l10, _, l20, l21, _, d0, d1, d2 = f
+    for c in range(n):
+        y0 = B[r0, c] * d0
+        y1 = (B[r0 + 1, c] - l10 * y0) * d1
+        y2 = (B[r0 + 2, c] - l20 * y0 - l21 * y1) * d2
+        x2 = y2 * d2
+        x1 = (y1 - l21 * x2) * d1
+        x0 = (y0 - l10 * x1 - l20 * x2) * d0
+        out[c, c0] = x0
+        out[c, c0 + 1] = x1
+        out[c, c0 + 2] = x2
+
+
+@_jit
+def _dpinv3(Gamma, a, dJb, Z, P0, n, dP):  # pragma: no cover - compiled
+    """:func:`_dpinv` for m = 3, ``T`` in registers."""
+    t00 = 0.0
+    t01 = 0.0
+    t02 = 0.0
+    t10 = 0.0
+    t11 = 0.0
+    t12 = 0.0
+    t20 = 0.0
+    t21 = 0.0
+    t22 = 0.0
+    for q in range(n):
+        g0 = Gamma[a, q]
+        g1 = Gamma[a + 1, q]
+        g2 = Gamma[a + 2, q]
+        h0 = dJb[0, q]
+        h1 = dJb[1, q]
+        h2 = dJb[2, q]
+        z0 = Z[q, 0]
+        z1 = Z[q, 1]
+        z2 = Z[q, 2]
+        p0 = P0[q, a]
+        p1 = P0[q, a + 1]
+        p2 = P0[q, a + 2]
+        t00 += g0 * z0 + h0 * p0
+        t01 += g0 * z1 + h0 * p1
+        t02 += g0 * z2 + h0 * p2
+        t10 += g1 * z0 + h1 * p0
+        t11 += g1 * z1 + h1 * p1
+        t12 += g1 * z2 + h1 * p2
+        t20 += g2 * z0 + h2 * p0
+        t21 += g2 * z1 + h2 * p1
+        t22 += g2 * z2 + h2 * p2
+    for r in range(n):
+        p0 = P0[r, a]
+        p1 = P0[r, a + 1]
+        p2 = P0[r, a + 2]
+        dP[r, 0] = Z[r, 0] - (p0 * t00 + p1 * t10 + p2 * t20)
+        dP[r, 1] = Z[r, 1] - (p0 * t01 + p1 * t11 + p2 * t21)
+        dP[r, 2] = Z[r, 2] - (p0 * t02 + p1 * t12 + p2 * t22)
+
+
+@_jit
+def _null_update3(P0, a, dP, Gamma, dJb, n, N, dN, first, last):  # pragma: no cover
+    """:func:`_null_update` for m = 3: one pass over each row of ``N``/``dN``."""
+    for r in range(n):
+        p0 = P0[r, a]
+        p1 = P0[r, a + 1]
+        p2 = P0[r, a + 2]
+        if last:
+            for c in range(n):
+                x = p0 * Gamma[a, c] + p1 * Gamma[a + 1, c] + p2 * Gamma[a + 2, c]
+                if first:
+                    N[r, c] = (1.0 if r == c else 0.0) - x
+                else:
+                    N[r, c] -= x
+        else:
+            e0 = dP[r, 0]
+            e1 = dP[r, 1]
+            e2 = dP[r, 2]
+            for c in range(n):
+                g0 = Gamma[a, c]
+                g1 = Gamma[a + 1, c]
+                g2 = Gamma[a + 2, c]
+                x = p0 * g0 + p1 * g1 + p2 * g2
+                y = (e0 * g0 + e1 * g1 + e2 * g2) + (
+                    p0 * dJb[0, c] + p1 * dJb[1, c] + p2 * dJb[2, c]
+                )
+                if first:
+                    N[r, c] = (1.0 if r == c else 0.0) - x
+                    dN[r, c] = -y
+                else:
+                    N[r, c] -= x
+                    dN[r, c] -= y
 
 
 @_jit
@@ -353,12 +527,11 @@ def _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb):  # pragma: no cover - compiled
 
 
 @_jit
-def _dpinv(Gamma, a, dJb, z, P0, m, n, t, dP):  # pragma: no cover - compiled
+def _dpinv(Gamma, a, dJb, Z, P0, m, n, t, dP):  # pragma: no cover - compiled
     """``dP0 = Z - P0 T`` with ``T = Jbar Z + dJbar P0``, ``P0 = Gp0[:, a:a+m]``.
 
     The derivative of the exact pseudo-inverse, ``(I - P0 Jbar) dJbar^T A^-1 -
-    P0 dJbar P0``, with ``Z = dJbar^T A^-1``. ``z``, ``dP`` (n x m) and ``t``
-    (m x m) are flat.
+    P0 dJbar P0``, with ``Z = dJbar^T A^-1`` (n x m). ``t`` (m x m) is flat.
     """
     for r in range(m):
         ra = a + r
@@ -367,30 +540,27 @@ def _dpinv(Gamma, a, dJb, z, P0, m, n, t, dP):  # pragma: no cover - compiled
             s1 = 0.0
             q = 0
             while q + 2 <= n:
-                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r, q] * P0[q, a + c]
-                s1 += (
-                    Gamma[ra, q + 1] * z[(q + 1) * m + c]
-                    + dJb[r, q + 1] * P0[q + 1, a + c]
-                )
+                s0 += Gamma[ra, q] * Z[q, c] + dJb[r, q] * P0[q, a + c]
+                s1 += Gamma[ra, q + 1] * Z[q + 1, c] + dJb[r, q + 1] * P0[q + 1, a + c]
                 q += 2
             if q < n:
-                s0 += Gamma[ra, q] * z[q * m + c] + dJb[r, q] * P0[q, a + c]
+                s0 += Gamma[ra, q] * Z[q, c] + dJb[r, q] * P0[q, a + c]
             t[r * m + c] = s0 + s1
     for r in range(n):
         for c in range(m):
-            dP[r * m + c] = z[r * m + c]
+            dP[r, c] = Z[r, c]
         for q in range(m):
             p = P0[r, a + q]
             for c in range(m):
-                dP[r * m + c] -= p * t[q * m + c]
+                dP[r, c] -= p * t[q * m + c]
 
 
 @_jit
 def _null_update(P0, a, dP, Gamma, dJb, m, n, N, dN, first, last):  # pragma: no cover
     """(4b): ``N -= P0 Jbar``, and unless ``last``, ``dN -= dP0 Jbar + P0 dJbar``.
 
-    ``P0`` is ``Gp0[:, a:a+m]``, ``Jbar`` is ``Gamma[a:a+m]``, ``dP`` (n x m) is
-    flat. With ``first`` the current ``N`` is ``I`` and ``dN`` is 0 (not read).
+    ``P0`` is ``Gp0[:, a:a+m]``, ``Jbar`` is ``Gamma[a:a+m]``, ``dP`` is n x m.
+    With ``first`` the current ``N`` is ``I`` and ``dN`` is 0 (not read).
     In place: nothing on the right depends on ``N`` or ``dN``. Row updates as in
     :func:`_jbar`.
     """
@@ -408,7 +578,7 @@ def _null_update(P0, a, dP, Gamma, dJb, m, n, N, dN, first, last):  # pragma: no
                 for c in range(n):
                     N[r, c] -= p * Gamma[ra, c]
             else:
-                dp = dP[r * m + q]
+                dp = dP[r, q]
                 for c in range(n):
                     y = Gamma[ra, c]
                     N[r, c] -= p * y
@@ -483,34 +653,36 @@ def project_and_integrate(
     m_total, n = J.shape
     k = offs.shape[0] - 1
     mt = m_total
-    if scratch.shape[0] < n * n + 3 * mt * n + 3 * mt * mt + 2 * mt:
+    w = max(n, mt)
+    if scratch.shape[0] < (3 * n + 2 * mt) * w + 3 * mt * mt + 2 * mt:
         raise ValueError("scratch: shorter than scratch_size(m, n)")
-    # dN and dJbar, updated along their rows by vector loops, are 2-D (one
-    # reshape, ~15 ns); the small per-level matrices are flat, row major,
-    # leading dimension m_i, sized for the largest level (m_i <= m_total).
-    DD = scratch[: (n + mt) * n].reshape((n + mt, n))
-    dN = DD[:n]  # (n, n)
-    dJb = DD[n:]  # (m_i, n)
-    o = (n + mt) * n
+    # The matrices updated along rows by vector loops are row blocks of one 2-D
+    # view (one reshape, ~15 ns; a view per matrix and level would cost more
+    # than the arithmetic), sized for the largest level (m_i <= m_total). The
+    # small per-level matrices are flat, row major, leading dimension m_i.
+    S = scratch[: (3 * n + 2 * mt) * w].reshape((3 * n + 2 * mt, w))
+    dN = S[:n]  # (n, n)
+    dJb = S[n : n + mt]  # (m_i, n)
+    Z = S[n + mt : 2 * n + mt]  # (n, m_i): dJbar^T A^-1
+    dP = S[2 * n + mt : 3 * n + mt]  # (n, m_i): dP0
+    C = S[3 * n + mt : 3 * n + 2 * mt]  # (m, m): J Gamma^+
+    o = (3 * n + 2 * mt) * w
     A = scratch[o : o + mt * mt]  # (m_i, m_i): Jbar Jbar^T
     o += mt * mt
     L = scratch[o : o + mt * mt]  # (m_i, m_i): Jacobi work, then Cholesky factor
     o += mt * mt
-    Z = scratch[o : o + n * mt]  # (n, m_i): dJbar^T A^-1
-    o += n * mt
-    dP = scratch[o : o + n * mt]  # (n, m_i): dP0
-    o += n * mt
-    T = scratch[o : o + mt * mt]  # (m_i, m_i): Jbar Z + dJbar P0; then C
+    T = scratch[o : o + mt * mt]  # (m_i, m_i): Jbar Z + dJbar P0
     o += mt * mt
     dinv = scratch[o : o + mt]  # 1 / diag(L)
-    o += mt
-    dz = scratch[o : o + mt]  # increments of eq. (31)
+    dz = scratch[o + mt : o + 2 * mt]  # increments of eq. (31)
     # N (the output) holds the running N_i; Jbar_i is built in Gamma's rows and
     # P0_i in Gp0's columns, where they belong.
     if k == 0:
         for r in range(n):
             for c in range(n):
                 N[r, c] = 1.0 if r == c else 0.0
+    f3 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    a00 = a10 = a11 = a20 = a21 = a22 = 0.0
     for i in range(k):
         a = offs[i]
         b = offs[i + 1]
@@ -524,12 +696,17 @@ def project_and_integrate(
                     dJb[r, c] = Jd[a + r, c]
         else:
             _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb)
-        for r in range(m):
-            for s in range(r + 1):
-                x = _dot_rows(Gamma, a + r, Gamma, a + s, n)
-                A[r * m + s] = x
-                A[s * m + r] = x
-        lo_ev, hi_ev = _sym_eig_extremes(A, m, L)
+        # A = Jbar Jbar^T and its extreme eigenvalues (m = 3 in registers)
+        if m == 3:
+            a00, a10, a11, a20, a21, a22 = _gram3(Gamma, a, n)
+            lo_ev, hi_ev = _eig3(a00, a10, a11, a20, a21, a22)
+        else:
+            for r in range(m):
+                for s in range(r + 1):
+                    x = _dot_rows(Gamma, a + r, Gamma, a + s, n)
+                    A[r * m + s] = x
+                    A[s * m + r] = x
+            lo_ev, hi_ev = _sym_eig_extremes(A, m, L)
         sumsq = 0.0
         for r in range(a, b):
             sumsq += _dot_rows(J, r, J, r, n)
@@ -544,40 +721,57 @@ def project_and_integrate(
             return False
         if not (lo_ev > 0.0 and hi_ev <= cond2_max * lo_ev):  # P0 comes from A
             return False
-        if not _cholesky(A, m, 0.0, L, dinv):
-            return False
-        # exact pseudo-inverse P0 = Jbar^T A^-1 (it builds N_{i+1})
-        _solve_t(L, m, dinv, Gamma, a, n, Gp0, a)
-        if not last:  # only dN_{i+1} needs dP0
-            # dP0 = Z - P0 (Jbar Z + dJbar P0), Z = dJbar^T A^-1
-            _solve_t_flat(L, m, dinv, dJb, n, Z)
-            _dpinv(Gamma, a, dJb, Z, Gp0, m, n, T, dP)
-        if lam2 > 0.0:  # damped least squares for the level's own command
-            if not _cholesky(A, m, lam2, L, dinv):
+        # Cholesky of A; P0 = Jbar^T A^-1, the exact pseudo-inverse (it builds
+        # N_{i+1}); dP0 = Z - P0 (Jbar Z + dJbar P0), Z = dJbar^T A^-1, which
+        # only dN_{i+1} needs; P from A + lam2 I (damped least squares) for the
+        # level's own command.
+        if m == 3:
+            ok, f3 = _cholesky3(a00, a10, a11, a20, a21, a22, 0.0)
+            if not ok:
                 return False
-            _solve_t(L, m, dinv, Gamma, a, n, Gp, a)
+            _solve3(f3, Gamma, a, n, Gp0, a)
+            if not last:
+                _solve3(f3, dJb, 0, n, Z, 0)
+                _dpinv3(Gamma, a, dJb, Z, Gp0, n, dP)
+            if lam2 > 0.0:
+                ok, f3 = _cholesky3(a00, a10, a11, a20, a21, a22, lam2)
+                if not ok:
+                    return False
+                _solve3(f3, Gamma, a, n, Gp, a)
         else:
+            if not _cholesky(A, m, 0.0, L, dinv):
+                return False
+            _solve_t(L, m, dinv, Gamma, a, n, Gp0, a)
+            if not last:
+                _solve_t(L, m, dinv, dJb, 0, n, Z, 0)
+                _dpinv(Gamma, a, dJb, Z, Gp0, m, n, T, dP)
+            if lam2 > 0.0:
+                if not _cholesky(A, m, lam2, L, dinv):
+                    return False
+                _solve_t(L, m, dinv, Gamma, a, n, Gp, a)
+        if not lam2 > 0.0:
             for c in range(n):
                 for r in range(a, b):
                     Gp[c, r] = Gp0[c, r]
         for r in range(m):
             Gdv[a + r] = _dot_row_vec(dJb, r, v, n)
         # (4b): N_{i+1} = N_i - P0 Jbar, dN_{i+1} = dN_i - (dP0 Jbar + P0 dJbar)
-        _null_update(Gp0, a, dP, Gamma, dJb, m, n, N, dN, i == 0, last)
+        if m == 3:
+            _null_update3(Gp0, a, dP, Gamma, dJb, n, N, dN, i == 0, last)
+        else:
+            _null_update(Gp0, a, dP, Gamma, dJb, m, n, N, dN, i == 0, last)
     for r in range(mt):
         zbar_dot[r] = _dot_row_vec(Gamma, r, v, n)
     # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+ (the exact
     # pseudo-inverses: with damping, Gp differs from them)
-    C = T  # (m, m)
     for r in range(mt):
-        o = r * mt
         x = J[r, 0]
         for c in range(mt):
-            C[o + c] = x * Gp0[0, c]
+            C[r, c] = x * Gp0[0, c]
         for q in range(1, n):
             x = J[r, q]
             for c in range(mt):
-                C[o + c] += x * Gp0[q, c]
+                C[r, c] += x * Gp0[q, c]
     if not started:
         for r in range(mt):
             zbar[r] = X[r]
@@ -588,11 +782,11 @@ def project_and_integrate(
             for r in range(a, b):
                 s = X[r] - X_prev[r]
                 for c in range(a):
-                    s -= 0.5 * (C[r * mt + c] + C_prev[r, c]) * dz[c]
+                    s -= 0.5 * (C[r, c] + C_prev[r, c]) * dz[c]
                 dz[r] = s
                 zbar[r] += s
     for r in range(mt):
         for c in range(mt):
-            C_prev[r, c] = C[r * mt + c]
+            C_prev[r, c] = C[r, c]
         X_prev[r] = X[r]
     return True
