@@ -3,18 +3,14 @@
 The controller's linear algebra per tick, on small dense matrices, costs more in
 NumPy call overhead than in arithmetic. These kernels do it in one compiled call:
 
-* :func:`project_and_integrate`: the k-level projection of :mod:`papc.priority`
-  on its fast path (Cholesky of ``A_i = Jbar_i Jbar_i^T``, the same formulas as
-  :func:`papc.priority.project`), ``Gamma v`` (32), ``dGamma/dt v``, ``N_{k+1}``,
-  per-level singular values, and the update of ``zbar`` by eq. (31). It returns
-  False when a level is rank deficient or badly conditioned: the controller then
-  takes the accurate NumPy/SVD path of :func:`papc.priority.project` for that
-  tick, so rank loss is handled in one place.
 * :func:`split_pd_torque`: the PASF split of the separated rows, the PD law
   (29), the null-space term and ``tau = M qdd + h``.
-* :func:`pack_xi`, :func:`pasf_step`, :func:`sinusoid`, :func:`finish_update`:
-  the PASF input gather and step, sinusoid commands, and the mass-matrix finish of
-  :meth:`papc.robot.Robot.update`.
+* :func:`pack_xi`, :func:`pasf_step`, :func:`pasf_tick`, :func:`sinusoid`,
+  :func:`finish_update`: the PASF input gather and step, sinusoid commands, and
+  the mass-matrix finish of :meth:`papc.robot.Robot.update`.
+
+The projection and eq. (31) are in :mod:`papc._project_kernel`, and the fused
+tick that calls all of them in :mod:`papc._tick`.
 
 numba compiles them on first use (a few seconds, cached on disk afterwards:
 ``cache=True``); :data:`HAVE_NUMBA` says whether numba is installed. Without it the
@@ -46,7 +42,6 @@ __all__ = [
     "pack_xi",
     "pasf_step",
     "pasf_tick",
-    "project_and_integrate",
     "sinusoid",
     "split_pd_torque",
 ]
@@ -81,116 +76,6 @@ def _cholesky_solve(A, B, out):  # pragma: no cover - compiled
             for k in range(i + 1, m):
                 s -= L[k, i] * out[k, c]
             out[i, c] = s / L[i, i]
-    return True
-
-
-@_jit
-def project_and_integrate(
-    J,
-    Jd,
-    v,
-    X,
-    offs,
-    lam2,
-    rel_tol,
-    cond2_max,
-    started,
-    X_prev,
-    C_prev,
-    zbar,
-    Gamma,
-    Gp,
-    Gp0,
-    Gdv,
-    N,
-    zbar_dot,
-    smin,
-    smax,
-):  # pragma: no cover - compiled
-    """Projection fast path and eq. (31); see the module docstring.
-
-    Writes ``Gamma``, ``Gp`` (Gamma^+), ``Gdv`` (dGamma/dt v), ``N`` (N_{k+1}),
-    ``zbar_dot``, ``smin``/``smax`` per level, updates ``zbar``, ``X_prev`` and
-    ``C_prev``. Returns False (nothing of zbar updated) when a level needs the
-    accurate path.
-    """
-    m_total, n = J.shape
-    k = offs.shape[0] - 1
-    Nc = np.eye(n)
-    dN = np.zeros((n, n))
-    for i in range(k):
-        a = offs[i]
-        b = offs[i + 1]
-        m = b - a
-        Ji = J[a:b]
-        if i == 0:
-            Jb = Ji.copy()
-            dJb = Jd[a:b].copy()
-        else:
-            Jb = Ji @ Nc
-            dJb = Jd[a:b] @ Nc + Ji @ dN
-        A = Jb @ Jb.T
-        ev = np.linalg.eigvalsh(A)
-        sumsq = 0.0
-        for r in range(m):
-            for c in range(n):
-                sumsq += Ji[r, c] * Ji[r, c]
-        tau = rel_tol * math.sqrt(sumsq)
-        lo_ev = ev[0]
-        hi_ev = ev[m - 1]
-        s_lo = math.sqrt(lo_ev) if lo_ev > 0.0 else 0.0
-        s_hi = math.sqrt(hi_ev) if hi_ev > 0.0 else 0.0
-        smin[i] = s_lo
-        smax[i] = s_hi
-        lo = lo_ev + lam2
-        hi = hi_ev + lam2
-        if not (s_lo > tau and lo > 0.0 and hi <= cond2_max * lo):
-            return False
-        if not (lo_ev > 0.0 and hi_ev <= cond2_max * lo_ev):  # P0 comes from A
-            return False
-        rhs = np.empty((m, 2 * n))
-        rhs[:, :n] = Jb
-        rhs[:, n:] = dJb
-        sol = np.empty((m, 2 * n))
-        if not _cholesky_solve(A, rhs, sol):
-            return False
-        P0 = sol[:, :n].T.copy()  # exact pseudo-inverse: it builds N_{i+1}
-        Z = sol[:, n:].T.copy()
-        dP0 = Z - P0 @ (Jb @ Z + dJb @ P0)
-        if lam2 > 0.0:  # damped least squares for the level's own command
-            for r in range(m):
-                A[r, r] += lam2
-            if not _cholesky_solve(A, rhs, sol):
-                return False
-            P = sol[:, :n].T.copy()
-        else:
-            P = P0
-        Gamma[a:b] = Jb
-        Gp[:, a:b] = P
-        Gp0[:, a:b] = P0
-        Gdv[a:b] = dJb @ v
-        Nc = Nc - P0 @ Jb
-        dN = dN - (dP0 @ Jb + P0 @ dJb)
-    N[:, :] = Nc
-    zbar_dot[:] = Gamma @ v
-    # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+ (the exact
-    # pseudo-inverses: with damping, Gp differs from them)
-    C = J @ Gp0
-    if not started:
-        zbar[:] = X
-    else:
-        dz = np.empty(m_total)
-        for i in range(k):
-            a = offs[i]
-            b = offs[i + 1]
-            for r in range(a, b):
-                s = X[r] - X_prev[r]
-                for c in range(a):
-                    s -= 0.5 * (C[r, c] + C_prev[r, c]) * dz[c]
-                dz[r] = s
-                zbar[r] += s
-    C_prev[:, :] = C
-    X_prev[:] = X
     return True
 
 

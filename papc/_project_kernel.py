@@ -1,7 +1,7 @@
 """Allocation-free compiled projection kernel (numba), a drop-in for the old one.
 
-:func:`project_and_integrate` computes what
-:func:`papc._kernel.project_and_integrate` computes (the Cholesky fast path of
+:func:`project_and_integrate` computes what the first compiled kernel (now
+``tests/reference_projection.py``) computes (the Cholesky fast path of
 :func:`papc.priority.project`, ``Gamma v``, ``dGamma/dt v``, ``N_{k+1}``, the
 per-level singular values and the eq. (31) update of ``zbar``) with the same
 formulas, gates and return value, but without allocating: every intermediate
@@ -612,8 +612,8 @@ def project_and_integrate(
 ):  # pragma: no cover - compiled
     """Projection fast path and eq. (31), allocation-free; see the module docstring.
 
-    Arguments, results and return value are those of
-    :func:`papc._kernel.project_and_integrate`, plus ``scratch``.
+    Arguments, results and return value are those of the reference kernel in
+    ``tests/reference_projection.py``, plus ``scratch``.
 
     Args:
         J: Stacked task Jacobians (m, n), level ``i`` in rows

@@ -1,6 +1,6 @@
 """Tests of papc._project_kernel: the allocation-free projection kernel.
 
-The reference is the kernel it replaces, :func:`papc._kernel.project_and_integrate`;
+The reference is the kernel it replaces (``tests/reference_projection.py``);
 both must agree in every output and in the returned flag, on full-rank and on
 rank-deficient stacks. The Jacobi eigenvalue routine is checked against
 ``numpy.linalg.eigvalsh``.
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_projection
 
-from papc import _kernel
 from papc import _project_kernel as pk
 from papc.priority import CHOLESKY_MAX_CONDITION, project
 
@@ -117,7 +117,9 @@ def _args(st, J, Jd, v, X, offs, lam2, started):
 
 def _reference(st, J, Jd, v, X, offs, lam2, started):
     return bool(
-        _kernel.project_and_integrate(*_args(st, J, Jd, v, X, offs, lam2, started))
+        reference_projection.project_and_integrate(
+            *_args(st, J, Jd, v, X, offs, lam2, started)
+        )
     )
 
 
