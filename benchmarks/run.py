@@ -8,7 +8,9 @@ Measured in one run (per-tick medians, 10th and 90th percentiles over ``--ticks`
 timed ticks after a warm-up, pooled over interleaved rounds so that a burst of
 load from another process hits every configuration alike):
 
-* the full control tick ``Controller.compute`` along a smooth moving trajectory
+* the full control tick ``Controller.compute`` (the hot path: no input checks,
+  no result object; ``Controller.step``, which adds both, is timed too on the
+  numba backend) along a smooth moving trajectory
   (q, v, t precomputed) for the testbed (``papc.experiment.build("proposed")``),
   the Panda (3 levels) and the G1 humanoid on a fixed pelvis (4 levels + posture),
   with the ``"numba"`` and ``"numpy"`` backends;
@@ -488,6 +490,17 @@ def measure_ticks(ticks: int, warmup: int, rounds: int, log) -> dict:
             benches[key, backend] = bench
             counters[key, backend] = count
             if backend == BACKENDS[0]:
+                # Controller.step: input checks and the result object on top
+                if key == "testbed":
+                    sctrl = build_testbed(backend)[0]
+                elif key == "panda":
+                    sctrl = build_panda(backend, panda_robot)[0]
+                else:
+                    sctrl = build_large(backend, g1_robot)[0]
+                prime(sctrl, q0, t_start)
+                sbench = TickBench(sctrl.step, qs, vs, ts)
+                sbench.skip(warmup)
+                benches[key, "step"] = sbench
                 fids, com = task_frames(ctrl)
                 pairs = [robot.to_model(q, v) for q, v in zip(qs, vs, strict=True)]
                 qms = [np.ascontiguousarray(p[0], float) for p in pairs]
@@ -535,7 +548,14 @@ def measure_ticks(ticks: int, warmup: int, rounds: int, log) -> dict:
     for key, *_ in ROBOTS:
         floor = bench_stats(benches[key, "floor"])
         bare = bench_stats(benches[key, "pass"])
-        entry = {"info": info[key], "floor": floor, "pinocchio_pass": bare}
+        step = bench_stats(benches[key, "step"])
+        step["ratio_to_floor"] = step["median_us"] / floor["median_us"]
+        entry = {
+            "info": info[key],
+            "floor": floor,
+            "pinocchio_pass": bare,
+            "step_numba": step,
+        }
         for backend in BACKENDS:
             s = bench_stats(benches[key, backend])
             s["ratio_to_floor"] = s["median_us"] / floor["median_us"]
@@ -1059,6 +1079,9 @@ def format_report(res: dict) -> str:
                     met = met and s["ratio_to_floor"] <= rt
             note = f" [{s['fallback_ticks']} slow]" if s["fallback_ticks"] else ""
             row(f"{key} tick, {backend}{note}", s, s["ratio_to_floor"], tt, met)
+            if backend == "numba":
+                st = e["step_numba"]
+                row("  (Controller.step, numba)", st, st["ratio_to_floor"])
         row(f"{key} Pinocchio floor", e["floor"], 1.0)
         bare = e["pinocchio_pass"]
         row(

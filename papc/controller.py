@@ -40,7 +40,8 @@ the periodic to the aperiodic gains, a torque step of ``(Kap - Kpp) za_cmd``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -309,6 +310,9 @@ class LevelResult:
 class ControlResult:
     """The output of one control tick.
 
+    The arrays are copies, owned by the result. ``levels`` is built on first
+    access from the stacked arrays (its arrays are views of them).
+
     Attributes:
         t: Time [s].
         tau: Joint torques [N m] / forces [N] (control coordinates), after
@@ -318,6 +322,7 @@ class ControlResult:
         saturated: Whether any torque was clipped.
         separation_active: Whether the separated law ran (False during start-up).
         x, zbar, zbar_dot, periodic, aperiodic, zdd_ref: All levels stacked.
+        periodic_command, aperiodic_command: The command values, levels stacked.
         levels: Per-level results.
     """
 
@@ -333,12 +338,68 @@ class ControlResult:
     periodic: np.ndarray
     aperiodic: np.ndarray
     zdd_ref: np.ndarray
-    levels: tuple[LevelResult, ...]
+    periodic_command: np.ndarray
+    aperiodic_command: np.ndarray
+    _layout: tuple = field(repr=False, compare=False)
+    _diagnostics: object = field(repr=False, compare=False)
+
+    @cached_property
+    def levels(self) -> tuple[LevelResult, ...]:
+        """Per-level results (built once, on first access)."""
+        names, separated, slices = self._layout
+        diags = self._diagnostics
+        if isinstance(diags, _FastSnapshot):
+            diags = _fast_diagnostics(*diags.values)
+        return tuple(
+            LevelResult(
+                name=names[i],
+                separated=separated[i],
+                x=self.x[sl],
+                zbar=self.zbar[sl],
+                zbar_dot=self.zbar_dot[sl],
+                periodic=self.periodic[sl],
+                aperiodic=self.aperiodic[sl],
+                periodic_command=self.periodic_command[sl],
+                aperiodic_command=self.aperiodic_command[sl],
+                zdd_ref=self.zdd_ref[sl],
+                diagnostics=diags[i],
+            )
+            for i, sl in enumerate(slices)
+        )
 
     @property
     def rank_deficient(self) -> bool:
         """True if any level lost rank at this tick."""
         return any(lv.diagnostics.rank_deficient for lv in self.levels)
+
+
+@dataclass(frozen=True)
+class _FastSnapshot:
+    """What the diagnostics of a Cholesky-path tick are built from, lazily."""
+
+    values: tuple
+
+
+def _fast_diagnostics(
+    dims, smin, smax, damped
+) -> tuple[priority.LevelDiagnostics, ...]:
+    """Diagnostics of a tick that took the Cholesky path (every level full rank)."""
+    out = []
+    for i, d in enumerate(dims):
+        lo, hi = float(smin[i]), float(smax[i])
+        out.append(
+            priority.LevelDiagnostics(
+                dim=d,
+                rank=d,
+                sigma_min=lo,
+                sigma_max=hi,
+                condition=hi / lo if lo > 0 else float("inf"),
+                rank_deficient=False,
+                damped=damped,
+                solver="cholesky",
+            )
+        )
+    return tuple(out)
 
 
 def _sinusoid_terms(cmd: Command):
@@ -637,8 +698,10 @@ class Controller:
         t = float(t)
         if not np.isfinite(t):
             raise NonFiniteError(f"t: expected a finite time, got {t}")
-        for cmd, buf, sl in self._varying_cmds:
-            s = cmd.evaluate(t)  # the checked path: shapes and finite values
+        # the checked path (shapes, finite values) for the commands evaluated in
+        # Python; the fused tick computes sinusoids itself (finite by construction)
+        for cmd, buf, sl in self._py_cmds if self._fused else self._varying_cmds:
+            s = cmd.evaluate(t)
             buf[0, sl] = s.value
             buf[1, sl] = s.velocity
             buf[2, sl] = s.acceleration
@@ -921,7 +984,7 @@ class Controller:
         xi_size = sum(size for *_, size, _ in seps)
         ring = sum(r * 2 * sp[3] for r, sp in zip(rows, seps, strict=True))
         npack = xi_size // 2
-        for field, shape in (
+        for fld, shape in (
             (T.F_X, (m,)),
             (T.F_J, (m, n)),
             (T.F_JD, (m, n)),
@@ -961,8 +1024,8 @@ class Controller:
             (T.F_PERIOD, (len(seps),)),
             (T.F_RING, (ring,)),
         ):
-            lay.float(field, *shape)
-        for field, shape in (
+            lay.float(fld, *shape)
+        for fld, shape in (
             (T.I_OFFS, (k + 1,)),
             (T.I_PLAN, (ne, 9)),
             (T.I_IDX, (3, m)),
@@ -974,7 +1037,7 @@ class Controller:
             (T.I_SPLIT, (k,)),
             (T.I_FIDS, (nf,)),
         ):
-            lay.int(field, *shape)
+            lay.int(fld, *shape)
         lay.build()
         self._layout = lay
         self._W, self._I = lay.W, lay.I
@@ -1096,6 +1159,11 @@ class Controller:
             o_pack += d
         self._robot_ws = robot._ws
         self._model_state = (robot._qm, robot._vm)
+        self._result_layout = (
+            tuple(lv.name for lv in self.levels),
+            tuple(lv.separated for lv in self.levels),
+            self.slices,
+        )
         data = robot.data
         if I[T.H_COM]:  # Pinocchio's centroidal map and CoM, read in place
             self._tick_fn = _tick.tick_com
@@ -1188,25 +1256,11 @@ class Controller:
 
     def _tick(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlResult:
         tau = self.compute(q, v, t)
-        X, zbar, zp, za, zdd = self._x, self._zbar, self._zp, self._za, self._zdd
-        pc, ac = self._pc, self._ac
-        diags = self.diagnostics
-        levels = []
-        for i, (lv, sl) in enumerate(zip(self.levels, self.slices, strict=True)):
-            levels.append(
-                LevelResult(
-                    name=lv.name,
-                    separated=lv.separated,
-                    x=X[sl].copy(),
-                    zbar=zbar[sl].copy(),
-                    zbar_dot=self._zbar_dot[sl].copy(),
-                    periodic=zp[sl].copy(),
-                    aperiodic=za[sl].copy(),
-                    periodic_command=pc[0, sl].copy(),
-                    aperiodic_command=ac[0, sl].copy(),
-                    zdd_ref=zdd[sl].copy(),
-                    diagnostics=diags[i],
-                )
+        if self._proj is not None:
+            diags: object = self._proj.diagnostics
+        else:
+            diags = _FastSnapshot(
+                (self.dims, self._smin.copy(), self._smax.copy(), self._lam2 > 0)
             )
         return ControlResult(
             t=t,
@@ -1215,13 +1269,16 @@ class Controller:
             tau_unsaturated=self._tau_raw.copy(),
             saturated=self._saturated,
             separation_active=self._active,
-            x=X.copy(),
-            zbar=zbar.copy(),
+            x=self._x.copy(),
+            zbar=self._zbar.copy(),
             zbar_dot=self._zbar_dot.copy(),
-            periodic=zp.copy(),
-            aperiodic=za.copy(),
-            zdd_ref=zdd.copy(),
-            levels=tuple(levels),
+            periodic=self._zp.copy(),
+            aperiodic=self._za.copy(),
+            zdd_ref=self._zdd.copy(),
+            periodic_command=self._pc[0].copy(),
+            aperiodic_command=self._ac[0].copy(),
+            _layout=self._result_layout,
+            _diagnostics=diags,
         )
 
     # ------------------------------------------------- last tick's quantities
@@ -1271,22 +1328,7 @@ class Controller:
         """Per-level rank diagnostics of the last tick."""
         if self._proj is not None:
             return self._proj.diagnostics
-        out = []
-        for i, d in enumerate(self.dims):
-            lo, hi = float(self._smin[i]), float(self._smax[i])
-            out.append(
-                priority.LevelDiagnostics(
-                    dim=d,
-                    rank=d,
-                    sigma_min=lo,
-                    sigma_max=hi,
-                    condition=hi / lo if lo > 0 else float("inf"),
-                    rank_deficient=False,
-                    damped=self._lam2 > 0,
-                    solver="cholesky",
-                )
-            )
-        return tuple(out)
+        return _fast_diagnostics(self.dims, self._smin, self._smax, self._lam2 > 0)
 
     @property
     def rank_deficient(self) -> np.ndarray:

@@ -236,3 +236,25 @@ def test_frames_read_one_by_one_without_the_view(panda, monkeypatch):
     b = Controller(panda, _levels(), 1e-3, backend="numba")
     assert b._read_frames and b._I[_tick.H_BLOCK] == 0
     _compare(a, b, panda, Q0, ticks=50)
+
+
+def test_step_result_is_a_snapshot(panda):
+    """step()'s result owns its arrays; its levels (built on first access) are
+    slices of them and keep this tick's values after later ticks."""
+    c = Controller(panda, _levels(), 1e-3, backend="numba")
+    q, v = Q0.copy(), np.full(7, 0.1)
+    r = c.step(q, v, 0.0)
+    before = [lv.zbar.copy() for lv in r.levels]
+    diag = [lv.diagnostics for lv in r.levels]
+    for i in range(1, 20):
+        c.step(q + 0.01 * i, v, 1e-3 * i)
+    for i, (lv, sl) in enumerate(zip(r.levels, c.slices, strict=True)):
+        np.testing.assert_array_equal(lv.zbar, before[i])
+        np.testing.assert_array_equal(lv.x, r.x[sl])
+        np.testing.assert_array_equal(lv.periodic_command, r.periodic_command[sl])
+        assert lv.diagnostics == diag[i]
+        assert (
+            lv.diagnostics.solver == "cholesky" and lv.diagnostics.rank == lv.zbar.size
+        )
+    assert not np.array_equal(r.zbar, c.zbar)  # the controller moved on
+    assert not r.rank_deficient
