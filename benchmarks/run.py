@@ -789,11 +789,12 @@ def profile_controller(
     prime(ctrl, q0, t_start)
     qs, vs, ts = smooth_trajectory(robot, q0, warmup + 2 * ticks, t_start + DT, DT)
     parts = _Parts()
-    inst: list[tuple[object, str, Callable]] = []  # (object, attribute, wrapper)
+    inst: list[tuple[object, str, Callable, object]] = []  # (obj, attr, wrapper, own)
     mod: list[tuple[object, str, Callable, Callable]] = []
 
     def add(obj, attr: str, name: str) -> None:
-        inst.append((obj, attr, parts.wrap(name, getattr(obj, attr))))
+        own = vars(obj).get(attr)  # an instance attribute to put back, or None
+        inst.append((obj, attr, parts.wrap(name, getattr(obj, attr)), own))
 
     add(robot, "update_unchecked", "robot.update_unchecked")
     add(robot, "_pinocchio_pass", "Pinocchio pass (robot._pinocchio_pass)")
@@ -810,6 +811,8 @@ def profile_controller(
     for cmd, _buf, _sl in getattr(ctrl, "_varying_cmds", ()):
         add(cmd, "evaluate_into", f"command {type(cmd).__name__}.evaluate_into")
     add(ctrl, "_numpy_projection", "numpy projection")
+    if getattr(ctrl, "_fused", False):
+        add(ctrl, "_tick_fn", "kernel tick (tasks, projection, PASF, PD, torque)")
     from papc import _project_kernel, _tick
     from papc.tasks import _compiled
 
@@ -826,14 +829,16 @@ def profile_controller(
         mod.append((module, name, orig, parts.wrap(f"kernel {name}", orig)))
 
     def install() -> None:
-        for obj, attr, w in inst:
+        for obj, attr, w, _own in inst:
             setattr(obj, attr, w)
         for m, name, _orig, w in mod:
             setattr(m, name, w)
 
     def uninstall() -> None:
-        for obj, attr, _w in inst:
-            if attr in vars(obj):
+        for obj, attr, _w, own in inst:
+            if own is not None:
+                setattr(obj, attr, own)
+            elif attr in vars(obj):
                 delattr(obj, attr)
         for m, name, orig, _w in mod:
             setattr(m, name, orig)
