@@ -450,10 +450,11 @@ class Controller:
             17 mm after an hour of pushes). A small leak (e.g. 0.01-0.1 1/s, well
             below the PASF's ``rho`` and the gains) bounds that drift at the cost
             of a slow coupling between levels.
-        backend: ``"numba"`` (compiled kernels, :mod:`papc._kernel`), ``"numpy"``
-            or ``"auto"`` (numba when installed). Both give the same torques; the
-            first numba tick of a fresh install compiles (15-30 s once, then
-            cached on disk).
+        backend: ``"numba"`` (the tick after Pinocchio in one compiled call,
+            :mod:`papc._tick`), ``"numpy"`` or ``"auto"`` (numba when installed).
+            Both give the same torques; the first numba tick of a fresh install
+            compiles (about 30 s once, then cached on disk: about 1 s to load at
+            the first tick of a program).
 
     Raises:
         ModelError: If the robot has a floating base.
@@ -725,7 +726,8 @@ class Controller:
             t: Time [s].
 
         Returns:
-            The torques (nv,) [N m]/[N], after saturation.
+            The torques (nv,) [N m]/[N], after saturation: the controller's own
+            buffer, overwritten by the next tick (copy it to keep it).
         """
         if self._fused:
             return self._compute_fused(q, v, t)
