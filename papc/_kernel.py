@@ -48,38 +48,6 @@ __all__ = [
 
 
 @_jit
-def _cholesky_solve(A, B, out):  # pragma: no cover - compiled
-    """Solve ``A X = B`` for SPD ``A`` (m x m) in place of a copy; False if not PD."""
-    m = A.shape[0]
-    L = np.zeros((m, m))
-    for j in range(m):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if s <= 0.0:
-            return False
-        L[j, j] = math.sqrt(s)
-        for i in range(j + 1, m):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    ncol = B.shape[1]
-    for c in range(ncol):
-        for i in range(m):  # forward: L y = b
-            s = B[i, c]
-            for k in range(i):
-                s -= L[i, k] * out[k, c]
-            out[i, c] = s / L[i, i]
-        for i in range(m - 1, -1, -1):  # back: L^T x = y
-            s = out[i, c]
-            for k in range(i + 1, m):
-                s -= L[k, i] * out[k, c]
-            out[i, c] = s / L[i, i]
-    return True
-
-
-@_jit
 def pasf_step(
     buf, i, j, frac, passthrough, x, p1, p2, out_p, out_a
 ):  # pragma: no cover

@@ -26,10 +26,11 @@ The robot's own buffers (``q``, ``v``, their model-coordinate images, ``M``,
 :func:`papc.robot._robot_views` and read here by :func:`_robot_split`.
 
 numba's disk cache (``cache=True``) is keyed on each function's own source
-file: after editing a kernel that :func:`tick` calls (in :mod:`papc._kernel`,
-:mod:`papc._project_kernel` or :mod:`papc.tasks._compiled`) without touching
-this file, delete ``papc/__pycache__/_tick.*.nb[ic]`` or the stale compiled
-tick keeps running. An installed release is unaffected (all files are new).
+file, not on the files of the functions it calls: after editing any kernel
+(:mod:`papc._kernel`, :mod:`papc._project_kernel`, :mod:`papc.tasks._compiled`,
+:mod:`papc.tasks._so3`), delete every ``*.nbi`` and ``*.nbc`` under ``papc/``
+(``find papc -name '*.nb[ic]' -delete``), or stale compiled callers keep
+running. An installed release is unaffected (all its files are new).
 """
 
 from __future__ import annotations

@@ -310,8 +310,10 @@ class LevelResult:
 class ControlResult:
     """The output of one control tick.
 
-    The arrays are copies, owned by the result. ``levels`` is built on first
-    access from the stacked arrays (its arrays are views of them).
+    Made by :meth:`Controller.step`, not by hand (its private fields carry the
+    level layout and diagnostics). The arrays are copies, owned by the result;
+    ``levels`` is built on first access from the stacked arrays (its arrays are
+    views of them), so it is a property, not a dataclass field.
 
     Attributes:
         t: Time [s].
@@ -520,21 +522,8 @@ class Controller:
         self._zbar_leak = 0.0
         self._leak_dt = 0.0
         self.zbar_leak = zbar_leak
-        if separation_start is not None and (
-            isinstance(separation_start, bool)
-            or not isinstance(separation_start, (int, float, np.floating, np.integer))
-        ):
-            raise ParameterError(
-                "separation_start: expected a time [s] or None, got "
-                f"{separation_start!r}"
-            )
-        self.separation_start = (
-            None if separation_start is None else float(separation_start)
-        )
-        if self.separation_start is not None and not np.isfinite(self.separation_start):
-            raise ParameterError(
-                f"separation_start: expected a finite time, got {separation_start}"
-            )
+        self._separation_start: float | None = None
+        self.separation_start = separation_start  # checked by the setter
         # gains, commands, filters
         self._kpp = np.zeros(m)
         self._kpv = np.zeros(m)
@@ -602,14 +591,8 @@ class Controller:
         self.null_space = ns
         self._qref_given = self._ns_qref is not None
         # torque limits
-        if torque_limit is None or torque_limit is False:
-            self.torque_limit = None
-        elif torque_limit is True:
-            self.torque_limit = robot.effort_limit
-        else:
-            self.torque_limit = gain_vector(
-                torque_limit, n, "torque_limit", what="limits", strict=True
-            )
+        self._torque_limit: np.ndarray | None = None
+        self.torque_limit = torque_limit  # checked by the setter
         if backend not in ("auto", "numba", "numpy"):
             raise ParameterError(
                 f"backend: expected 'auto', 'numba' or 'numpy', got {backend!r}"
@@ -646,7 +629,6 @@ class Controller:
         self._started = False
         if not self._qref_given:
             self._ns_qref = None
-        if not self._qref_given:
             self._ns[2] = 0.0
         self._proj = None
         self._rank_def[:] = False
@@ -735,13 +717,13 @@ class Controller:
         robot.update_unchecked(q, v)
         X, J, Jd = self._x, self._J, self._Jd
         if self._plan is not None:
-            H, oMf = self._H, self._oMf
+            H, oMf = self._H, robot.data.oMf
             for k, fid in self._frame_enum:
                 H[k] = oMf[fid].homogeneous
             plan, refs, masks, J6, dJ6 = self._plan
             _compiled.frame_jacobians(
-                self._data_views[0],
-                self._data_views[1],
+                robot._data_views[0],
+                robot._data_views[1],
                 H,
                 masks,
                 robot._S_or_eye,
@@ -874,16 +856,20 @@ class Controller:
         """
         robot = self.robot
         W, I, rw = self._W, self._I, self._robot_ws
-        views = self._data_views
-        P = self._oMf_block
+        views = robot._data_views_com if self._com else robot._data_views
+        P = robot._oMf_block
+        if P is None or self._read_frames:
+            P = self._frames_one_by_one()
         tick = self._tick_fn
         _tick.begin(rw, I, q, v)
         robot._jac_cache.clear()
         robot._jacdot_cache.clear()
         robot.updates += 1
         robot._pinocchio_pass(*self._model_state)
+        if self._com:  # the mass of this pass: follows changes to the model
+            W[self._mass_at] = robot.data.mass[0]
         if self._read_frames:
-            H, oMf = self._H, self._oMf
+            H, oMf = self._H, robot.data.oMf
             for k, fid in self._frame_enum:
                 H[k] = oMf[fid].homogeneous
         if not self._commands_ready:
@@ -1050,8 +1036,6 @@ class Controller:
         I[T.H_NQ], I[T.H_MQ], I[T.H_MV] = robot.nq, robot.model.nq, mv
         I[T.H_MAPPED] = robot.actuator_map is not None
         I[T.H_TAKE_QREF] = isinstance(self.null_space, Posture) and not self._qref_given
-        I[T.H_HAS_START] = self.separation_start is not None
-        I[T.H_HAS_LIMIT] = self.torque_limit is not None
         # the NumPy path's names for the same memory
         self._x, self._J, self._Jd = f(T.F_X), f(T.F_J), f(T.F_JD)
         self._zbar, self._zbar_dot = f(T.F_ZBAR), f(T.F_ZBD)
@@ -1080,9 +1064,8 @@ class Controller:
         ns = self._ns = f(T.F_NS)
         ns[0], ns[1] = self._ns_kp, self._ns_kv
         self._ns_kp, self._ns_kv = ns[0], ns[1]
-        if self._ns_qref is not None:
+        if self._ns_qref is not None and robot.nq == n:  # only the fused tick reads it
             ns[2] = self._ns_qref
-        f(T.F_LIM)[:] = 0.0 if self.torque_limit is None else self.torque_limit
         i_(T.I_OFFS)[:] = [sl.start for sl in self.slices] + [m]
         self._offs = i_(T.I_OFFS)
         self._rank_def = i_(T.I_RANKDEF)
@@ -1096,11 +1079,11 @@ class Controller:
             self._cond2,
         )
         scal[T.S_LEAKDT] = self._leak_dt
-        scal[T.S_START] = (
-            0.0 if self.separation_start is None else self.separation_start
-        )
+        self.separation_start = self._separation_start  # into the workspace
+        self.torque_limit = self._torque_limit
         scal[T.S_DT] = self.dt
         scal[T.S_MASS] = robot.mass
+        self._mass_at = int(I[T.H_FOFF + T.F_SCAL]) + T.S_MASS  # its index in W
         I[T.H_COM] = bool((plan[:, 0] == _compiled.CENTER_OF_MASS).any())
         # compiled tasks
         self._frame_ids = frame_ids
@@ -1114,16 +1097,13 @@ class Controller:
             if self._use_plan
             else None
         )
-        self._oMf = robot.data.oMf
         self._frame_enum = tuple(enumerate(frame_ids))
         # the fused tick reads the placements in Pinocchio's memory when it can
-        self._oMf_block = robot._oMf_block
-        if self._oMf_block is not None and len(frame_ids):
-            i_(T.I_FIDS)[:] = frame_ids
-            I[T.H_BLOCK] = 1
-        else:
-            self._oMf_block = np.zeros((1, 12))
+        # (robot._oMf_block, looked up each tick: it follows robot.data)
+        i_(T.I_FIDS)[:] = frame_ids if len(frame_ids) else 0
+        I[T.H_BLOCK] = robot._oMf_block is not None and len(frame_ids) > 0
         self._read_frames = not I[T.H_BLOCK]
+        self._no_block = np.zeros((1, 12))
         # the PASFs, their delay lines and inputs in the workspace
         idx = i_(T.I_IDX)
         idx[:] = -1
@@ -1166,13 +1146,27 @@ class Controller:
             tuple(lv.separated for lv in self.levels),
             self.slices,
         )
-        data = robot.data
-        if I[T.H_COM]:  # Pinocchio's centroidal map and CoM, read in place
-            self._tick_fn = _tick.tick_com
-            self._data_views = (*robot._data_views, data.Ag, data.dAg, data.com[0])
-        else:
-            self._tick_fn = _tick.tick
-            self._data_views = robot._data_views
+        # Pinocchio's arrays the kernel reads (and, with CoM tasks, the centroidal
+        # map and CoM): looked up on the robot each tick, they follow robot.data
+        self._com = bool(I[T.H_COM])
+        self._tick_fn = _tick.tick_com if self._com else _tick.tick
+
+    def _frames_one_by_one(self) -> np.ndarray:
+        """Switch the fused tick to frame placements written by Python.
+
+        For a robot whose ``data`` does not expose its placements as one block
+        (see ``papc.robot._placements_view``); returns the placeholder block.
+        """
+        self._I[_tick.H_BLOCK] = 0
+        self._read_frames = True
+        return self._no_block
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(
+            "Controller: cannot be copied or pickled (its buffers are views of one "
+            "workspace, shared with its PASFs, and it reads its robot's Pinocchio "
+            "data in place); build a new Controller with the same levels"
+        )
 
     @property
     def _started(self) -> bool:
@@ -1181,6 +1175,70 @@ class Controller:
     @_started.setter
     def _started(self, value: bool) -> None:
         self._I[_tick.H_STARTED] = int(value)
+
+    @property
+    def separation_start(self) -> float | None:
+        """Time [s] at which the separated law starts; None: at once.
+
+        Settable at run time (both backends follow it); the PASFs keep the start
+        mode chosen at construction (``"passthrough"`` when it was given).
+
+        Raises:
+            ParameterError: On assignment of something that is not a finite time
+                or None.
+        """
+        return self._separation_start
+
+    @separation_start.setter
+    def separation_start(self, value: float | None) -> None:
+        if value is not None and (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float, np.floating, np.integer))
+        ):
+            raise ParameterError(
+                f"separation_start: expected a time [s] or None, got {value!r}"
+            )
+        start = None if value is None else float(value)
+        if start is not None and not np.isfinite(start):
+            raise ParameterError(
+                f"separation_start: expected a finite time, got {value}"
+            )
+        self._separation_start = start
+        if hasattr(self, "_layout"):  # the compiled tick reads it from there
+            self._I[_tick.H_HAS_START] = start is not None
+            scal = self._layout.f(_tick.F_SCAL)
+            scal[_tick.S_START] = 0.0 if start is None else start
+
+    @property
+    def torque_limit(self) -> np.ndarray | None:
+        """Per-joint torque limits [N m]/[N], or None (no saturation).
+
+        A view of the tick's workspace: editing it in place, or assigning a new
+        value (as in the constructor: None, True for the robot's effort limits,
+        or one limit per joint), takes effect at the next tick.
+
+        Raises:
+            ShapeError: On assignment of a vector of the wrong size.
+            NonFiniteError: On assignment of NaN.
+            ParameterError: On assignment of a negative limit.
+        """
+        return self._torque_limit
+
+    @torque_limit.setter
+    def torque_limit(self, value: object) -> None:
+        if value is None or value is False:
+            lim = None
+        elif value is True:
+            lim = self.robot.effort_limit
+        else:
+            lim = gain_vector(value, self.n, "torque_limit", what="limits", strict=True)
+        if hasattr(self, "_layout"):
+            view = self._layout.f(_tick.F_LIM)
+            self._I[_tick.H_HAS_LIMIT] = lim is not None
+            if lim is not None:
+                view[:] = lim
+                lim = view
+        self._torque_limit = lim
 
     @property
     def zbar_leak(self) -> float:
@@ -1286,7 +1344,7 @@ class Controller:
     # ------------------------------------------------- last tick's quantities
     @property
     def x(self) -> np.ndarray:
-        """Task values of the last tick, levels stacked (read-only view)."""
+        """Task values of the last tick, levels stacked (a view: do not write)."""
         return self._x
 
     @property

@@ -411,7 +411,6 @@ class Robot:
         gravity: bool = True,
     ) -> None:
         self.model = model
-        self.data = model.createData()
         self.visual_model = visual_model
         self.collision_model = collision_model
         self.name = name
@@ -430,16 +429,12 @@ class Robot:
         # tick reads whole: [q v qm vm M h S] (papc._tick reads the same layout)
         nq, nv, mq, mv = self.nq, self.nv, model.nq, model.nv
         self._ws = np.zeros(nq + nv + mq + mv + nv * nv + nv + mv * nv)
-        ws_views = _robot_views(self._ws, nq, nv, mq, mv)
-        self._q_buf, self._v_buf, self._qm, self._vm, self.M, self.h = ws_views[:6]
-        self._S_or_eye = ws_views[6]
+        self._bind_buffers()
         self._S_or_eye[:] = np.eye(mv) if self._S is None else self._S
         self._qm[:] = pin.neutral(model)
         self.q = pin.neutral(model) if self._S is None else np.zeros(self.nq)
         self.v = np.zeros(self.nv)
-        # Pinocchio's buffers as NumPy views (filled in place by every pass)
-        self._data_views = (self.data.J, self.data.dJ, self.data.M, self.data.nle)
-        self._oMf_block = _placements_view(self.data, model.nframes)
+        self.data = model.createData()
         il = np.tril_indices(self.nv, -1)
         self._il = np.ravel_multi_index(il, (self.nv, self.nv))
         self._iu = np.ravel_multi_index(il[::-1], (self.nv, self.nv))
@@ -447,6 +442,52 @@ class Robot:
         self._jac_cache: dict[int, np.ndarray] = {}
         self._jacdot_cache: dict[int, np.ndarray] = {}
         self.update(self.neutral(), np.zeros(self.nv))
+
+    # ------------------------------------------------------------- buffers
+    @property
+    def data(self) -> pin.Data:
+        """Pinocchio's data for the control pass.
+
+        Assigning a new one rebinds the views that the compiled tick reads.
+        """
+        return self._data
+
+    @data.setter
+    def data(self, data: pin.Data) -> None:
+        self._data = data
+        # Pinocchio's buffers as NumPy views (filled in place by every pass); the
+        # compiled tick reads them, so they follow the data object
+        self._data_views = (data.J, data.dJ, data.M, data.nle)
+        self._com_views = (data.Ag, data.dAg, data.com[0])
+        self._data_views_com = self._data_views + self._com_views
+        self._oMf_block = _placements_view(data, self.model.nframes)
+
+    def _bind_buffers(self) -> None:
+        """The per-tick buffers as views of ``_ws`` (see :func:`_robot_views`)."""
+        nq, nv, mq, mv = self.nq, self.nv, self.model.nq, self.model.nv
+        ws_views = _robot_views(self._ws, nq, nv, mq, mv)
+        self._q_buf, self._v_buf, self._qm, self._vm, self.M, self.h = ws_views[:6]
+        self._S_or_eye = ws_views[6]
+
+    def __getstate__(self) -> dict:
+        # views are re-derived on unpickling: copied, they would stop aliasing
+        state = dict(self.__dict__)
+        for key in ("_data_views", "_com_views", "_data_views_com", "_oMf_block"):
+            state.pop(key, None)
+        for key in ("q", "v", "M", "h"):
+            state.pop(key, None)
+        for key in ("_q_buf", "_v_buf", "_qm", "_vm", "_S_or_eye"):
+            state.pop(key, None)
+        state["_jac_cache"] = {}
+        state["_jacdot_cache"] = {}
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        data = state.pop("_data")
+        self.__dict__.update(state)
+        self._bind_buffers()
+        self.q, self.v = self._q_buf, self._v_buf
+        self.data = data
 
     # ----------------------------------------------------------------- names
     @property

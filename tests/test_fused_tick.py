@@ -258,3 +258,110 @@ def test_step_result_is_a_snapshot(panda):
         )
     assert not np.array_equal(r.zbar, c.zbar)  # the controller moved on
     assert not r.rank_deficient
+
+
+def _stack():
+    return [
+        Level(papc.FramePosition("panda_hand"), gains=Gains(100.0, 20.0)),
+        Level(papc.CenterOfMass(axes="x"), gains=Gains(30.0, 8.0)),
+    ]
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle", "new data"])
+def test_robot_copies_and_new_data_rebind_the_views(how):
+    """The compiled tick reads Pinocchio's arrays in place: a copied robot, or a
+    robot given a new ``data``, must read its own, current arrays."""
+    import copy
+    import pickle
+
+    base = papc.load_robot(
+        "panda", locked_joints=("panda_finger_joint1", "panda_finger_joint2")
+    )
+    if how == "deepcopy":
+        robot = copy.deepcopy(base)
+    elif how == "pickle":
+        robot = pickle.loads(pickle.dumps(base))
+    else:
+        robot = base
+        robot.data = robot.model.createData()
+    a = Controller(
+        base if how != "new data" else robot, _stack(), 1e-3, backend="numpy"
+    )
+    b = Controller(robot, _stack(), 1e-3, backend="numba")
+    assert b._I[_tick.H_BLOCK] == 1 and b._I[_tick.H_COM] == 1
+    _compare(a, b, robot, Q0, ticks=30)
+
+
+def test_controller_refuses_copies(panda):
+    import copy
+    import pickle
+
+    c = Controller(panda, _levels(), 1e-3)
+    for fn in (copy.copy, copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="cannot be copied or pickled"):
+            fn(c)
+
+
+def test_run_time_limits_start_and_mass_reach_the_kernel(panda):
+    """torque_limit (assigned or edited in place), separation_start and the
+    robot's mass changed after construction act on both backends alike."""
+    robot = papc.load_robot(
+        "panda", locked_joints=("panda_finger_joint1", "panda_finger_joint2")
+    )
+    a = Controller(robot, _stack(), 1e-3, backend="numpy", separation_start=1.0)
+    b = Controller(robot, _stack(), 1e-3, backend="numba", separation_start=1.0)
+    mass0 = robot.model.inertias[7].mass
+
+    def change(i, a, b):
+        if i == 10:
+            for c in (a, b):
+                c.torque_limit = np.full(7, 5.0)
+        if i == 20:
+            for c in (a, b):
+                c.torque_limit[:] = 2.0
+        if i == 30:
+            for c in (a, b):
+                c.torque_limit = None
+                c.separation_start = 0.0
+        if i == 40:
+            robot.model.inertias[7].mass = mass0 + 2.0  # a payload
+
+    try:
+        with pytest.warns(papc.SaturationWarning):
+            _compare(a, b, robot, Q0, ticks=60, every=change)
+    finally:
+        robot.model.inertias[7].mass = mass0
+    assert a.saturation_count == b.saturation_count >= 20
+    assert b.separation_active and b.torque_limit is None
+    with pytest.raises(papc.ParameterError, match="separation_start"):
+        b.separation_start = float("nan")
+
+
+def test_posture_reference_with_nq_not_nv():
+    """A continuous joint (nq = nv + 1) takes the non-fused path; a Posture q_ref
+    of length nq is accepted there."""
+    model = pin.Model()
+    parent = 0
+    joints = [pin.JointModelRZ(), pin.JointModelRUBY(), pin.JointModelRY()]
+    for k, jm in enumerate(joints):
+        placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3 if k else 0.0]))
+        jid = model.addJoint(parent, jm, placement, f"j{k}")
+        body = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.15]))
+        model.appendBodyToJoint(jid, pin.Inertia.FromBox(1.0, 0.05, 0.05, 0.3), body)
+        parent = jid
+    tip = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3]))
+    model.addFrame(pin.Frame("tip", parent, 0, tip, pin.FrameType.OP_FRAME))
+    robot = papc.Robot(model, name="continuous")
+    assert (robot.nq, robot.nv) == (4, 3)
+    q_ref = pin.neutral(model)
+    taus = []
+    for backend in ("numpy", "numba"):
+        level = Level(
+            papc.FramePosition("tip", axes="x"), gains=Gains(100, 20), command=[0.05]
+        )
+        c = Controller(
+            robot, [level], 1e-3, null_space=Posture(10, 3, q_ref), backend=backend
+        )
+        assert not c._fused
+        taus.append(c.step(q_ref, np.zeros(3), 0.0).tau)
+    np.testing.assert_allclose(taus[1], taus[0], atol=1e-12)
