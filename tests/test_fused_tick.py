@@ -365,3 +365,18 @@ def test_posture_reference_with_nq_not_nv():
         assert not c._fused
         taus.append(c.step(q_ref, np.zeros(3), 0.0).tau)
     np.testing.assert_allclose(taus[1], taus[0], atol=1e-12)
+
+
+def test_orientation_references_are_fixed_once_bound(panda):
+    """Both backends use the same reference: it cannot change behind the plan."""
+    R = np.eye(3)
+    task = papc.FrameOrientation("panda_hand", reference=R)
+    pose = papc.RelativePose("panda_hand", "panda_link3")
+    for t in (task, pose):
+        Controller(panda, [Level(t, gains=Gains(10.0, 2.0))], 1e-3)
+    assert R.flags.writeable  # the caller's array is left alone
+    for t in (task, pose):
+        with pytest.raises(AttributeError):
+            t.reference = np.eye(3)
+        with pytest.raises(ValueError):
+            t.reference[0, 0] = 2.0

@@ -71,16 +71,27 @@ class FrameOrientation(Task):
         self.dim = len(self.axes)
         self.labels = tuple("r" + "xyz"[i] for i in self.axes)
         self.units = ("rad",) * self.dim
-        self.reference = (
-            None if reference is None else check_rotation(reference, "reference")
+        self._reference = (
+            None
+            if reference is None
+            else _read_only(check_rotation(reference, "reference"))
         )
         if robot is not None:
             self.bind(robot)
 
+    @property
+    def reference(self) -> np.ndarray | None:
+        """The reference orientation ``R_ref`` (3x3, world frame), read-only.
+
+        Fixed once bound (a controller compiles it into its tick); None until
+        then when not given. To change it, build a new task and controller.
+        """
+        return self._reference
+
     def _bind(self, robot: Robot) -> None:
         self.frame_id = robot.frame_id(self.frame)
-        if self.reference is None:
-            self.reference = robot.data.oMf[self.frame_id].rotation.copy()
+        if self._reference is None:
+            self._reference = _read_only(robot.data.oMf[self.frame_id].rotation.copy())
         self._rows = np.array(self.axes)
 
     def fill(self, x: np.ndarray, J: np.ndarray, J_dot: np.ndarray) -> None:
@@ -89,7 +100,7 @@ class FrameOrientation(Task):
         R = robot.data.oMf[self.frame_id].rotation
         Jw = robot.frame_jacobian(self.frame_id)[3:]
         dJw = robot.frame_jacobian_dot(self.frame_id)[3:]
-        r = pin.log3(self.reference.T @ R)
+        r = pin.log3(self._reference.T @ R)
         # J = Jlog3 R^T Jw; dJ = dJlog3 R^T Jw + Jlog3 (d(R^T) Jw + R^T dJw),
         # d(R^T)/dt X = -R^T (w x X), w = Jw v the world angular velocity
         Jr, Jd = orientation_terms(R, Jw, dJw, robot.v, r, Jw @ robot.v)
@@ -97,3 +108,10 @@ class FrameOrientation(Task):
         x[:] = r[rows]
         J[:] = Jr[rows]
         J_dot[:] = Jd[rows]
+
+
+def _read_only(R: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``R`` (in-place edits would bypass the compiled tick)."""
+    R = np.array(R, dtype=float)
+    R.setflags(write=False)
+    return R

@@ -63,8 +63,10 @@ class RelativePose(Task):
         self.reference_frame = reference_frame
         self._pa = parse_axes(position_axes, "position_axes")
         self._oa = parse_axes(orientation_axes, "orientation_axes")
-        self.reference = (
-            None if reference is None else check_rotation(reference, "reference")
+        self._reference = (
+            None
+            if reference is None
+            else _read_only(check_rotation(reference, "reference"))
         )
         self.dim = len(self._pa) + len(self._oa)
         self.labels = tuple("xyz"[i] for i in self._pa) + tuple(
@@ -74,13 +76,22 @@ class RelativePose(Task):
         if robot is not None:
             self.bind(robot)
 
+    @property
+    def reference(self) -> np.ndarray | None:
+        """The reference relative orientation ``R0`` (3x3), read-only.
+
+        Fixed once bound (a controller compiles it into its tick); None until
+        then when not given. To change it, build a new task and controller.
+        """
+        return self._reference
+
     def _bind(self, robot: Robot) -> None:
         self.frame_id = robot.frame_id(self.frame)
         self.reference_frame_id = robot.frame_id(self.reference_frame)
-        if self.reference is None:
+        if self._reference is None:
             Ra = robot.data.oMf[self.frame_id].rotation
             Rb = robot.data.oMf[self.reference_frame_id].rotation
-            self.reference = Rb.T @ Ra
+            self._reference = _read_only(Rb.T @ Ra)
         self._pr = np.array(self._pa)
         self._or = np.array(self._oa)
 
@@ -102,8 +113,15 @@ class RelativePose(Task):
         # relative body angular velocity R_a^T (w_a - w_b)
         Jw = Ja - Jb
         dJw = dJa - dJb
-        r = pin.log3(self.reference.T @ Rb.T @ Ra)
+        r = pin.log3(self._reference.T @ Rb.T @ Ra)
         Jr, Jd = orientation_terms(Ra, Jw, dJw, v, r, Ja @ v)
         x[k:] = r[self._or]
         J[k:] = Jr[self._or]
         J_dot[k:] = Jd[self._or]
+
+
+def _read_only(R: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``R`` (in-place edits would bypass the compiled tick)."""
+    R = np.array(R, dtype=float)
+    R.setflags(write=False)
+    return R
