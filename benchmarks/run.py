@@ -400,7 +400,7 @@ def pinocchio_floor(
     gfj = pin.getFrameJacobian
     gfjd = pin.getFrameJacobianTimeVariation
     cmtv = pin.computeCentroidalMapTimeVariation
-    ctr = pin.centerOfMass
+    ctm = pin.computeTotalMass
     lwa = _LWA
 
     def tick(qm, vm, t):
@@ -410,7 +410,7 @@ def pinocchio_floor(
         nle(model, data, qm, vm)
         if com:
             cmtv(model, data, qm, vm)
-            ctr(model, data, qm, vm, False)
+            ctm(model, data)
         if frame_jacobians:
             for f in fids:
                 gfj(model, data, f, lwa)

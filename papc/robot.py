@@ -713,8 +713,10 @@ class Robot:
         _CRBA(model, data, qm)
         _NLE(model, data, qm, vm)
         if self._need_com:
+            # Ag, dAg and the CoM data.com[0]; the total mass into data.mass[0]
+            # (centerOfMass would compute the CoM again: 3.2 against 0.3 us on G1)
             pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
-            pin.centerOfMass(model, data, qm, vm, False)
+            pin.computeTotalMass(model, data)
 
     # ----------------------------------------------------- cached readers
     def _map(self, J: np.ndarray) -> np.ndarray:
