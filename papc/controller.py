@@ -866,7 +866,7 @@ class Controller:
         robot._jacdot_cache.clear()
         robot.updates += 1
         robot._pinocchio_pass(*self._model_state)
-        if self._com:  # the mass of this pass: follows changes to the model
+        if self._com:  # this pass's total mass: follows changes to the model
             W[self._mass_at] = robot.data.mass[0]
         if self._read_frames:
             H, oMf = self._H, robot.data.oMf
@@ -937,9 +937,8 @@ class Controller:
         robot, m, n, k = self.robot, self.m, self.n, len(self.levels)
         T = _tick
         lay = T.Layout()
-        self._use_plan = self._use_kernel
         self._fused = self._use_kernel and robot.nq == robot.nv
-        if self._use_plan:
+        if self._use_kernel:
             plan, refs, frame_ids, masks, self._python_tasks = _compiled.build_plan(
                 robot, self._task_slices, com=self._fused
             )
@@ -965,9 +964,7 @@ class Controller:
                     cmd_rows.append((which, sl.start + c, int(e == 0)))
                     cmd_par.append((om[c], ph[c], am[c], off[c]))
         nc = len(cmd_rows)
-        seps = [
-            (i, period, rho, size, start) for i, period, rho, size, start in pasf_specs
-        ]
+        seps = pasf_specs
         rows = [PASF.buffer_rows(period, self.dt) for _, period, _, _, _ in seps]
         xi_size = sum(size for *_, size, _ in seps)
         ring = sum(r * 2 * sp[3] for r, sp in zip(rows, seps, strict=True))
@@ -1082,11 +1079,9 @@ class Controller:
         self.separation_start = self._separation_start  # into the workspace
         self.torque_limit = self._torque_limit
         scal[T.S_DT] = self.dt
-        scal[T.S_MASS] = robot.mass
         self._mass_at = int(I[T.H_FOFF + T.F_SCAL]) + T.S_MASS  # its index in W
         I[T.H_COM] = bool((plan[:, 0] == _compiled.CENTER_OF_MASS).any())
         # compiled tasks
-        self._frame_ids = frame_ids
         self._H = f(T.F_H)
         i_(T.I_PLAN)[:] = plan
         f(T.F_REFS)[:] = refs
@@ -1094,7 +1089,7 @@ class Controller:
             f(T.F_MASKS)[:] = masks
         self._plan = (
             (i_(T.I_PLAN), f(T.F_REFS), f(T.F_MASKS), f(T.F_J6), f(T.F_DJ6))
-            if self._use_plan
+            if self._use_kernel
             else None
         )
         self._frame_enum = tuple(enumerate(frame_ids))

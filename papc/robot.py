@@ -620,11 +620,6 @@ class Robot:
         return q1 - q0
 
     @property
-    def mass(self) -> float:
-        """Total mass of the robot [kg] (every link of the model)."""
-        return float(pin.computeTotalMass(self.model))
-
-    @property
     def effort_limit(self) -> np.ndarray:
         """Torque limits in control coordinates [N m] or [N] (inf where none)."""
         if self.actuator_map is not None:
