@@ -904,36 +904,38 @@ def _part_wraps(ctrl, parts: _Parts) -> _Wraps:
     ]
     for task, _sl in tick.python_tasks:
         targets.append((task, "fill", f"fill: {type(task).__name__} ({task.name})"))
-    targets.append((fused, "tick", "fused.tick (stages 1-3, compiled)"))
+    targets.append((tick, "_call", "fused.tick (stages 1-3, compiled)"))
     w = _Wraps()
     for obj, attr, name in targets:
         w.add(obj, attr, parts.wrap(name, getattr(obj, attr)))
     return w
 
 
-def _stage_wraps(parts: _Parts) -> _Wraps:
-    """``fused.tick`` replaced by its stages called one at a time, each timed.
+def _stage_wraps(ctrl, parts: _Parts) -> _Wraps:
+    """The controller's ``fused.tick`` call replaced by its stages called one at a
+    time, each timed.
 
     Same result as one call (the stages run in order on the same workspace);
-    each call pays the compiled entry and the buffer split once more.
+    each call pays the compiled entry, the input check and the buffer split once
+    more.
     """
     whole = fused.tick
     clock = _CLOCK
     add = parts.add
 
-    def staged(stages, t, W, I, rw, oMf, *arrays):
+    def staged(stages, t, floats, ints, memory, q, v):
         result = 0
         for bit, name in STAGES:
             if stages & bit:
                 a = clock()
-                r = whole(bit, t, W, I, rw, oMf, *arrays)
+                r = whole(bit, t, floats, ints, memory, q, v)
                 add(name, clock() - a)
                 if bit == fused.LAW:
                     result = r
         return result
 
     w = _Wraps()
-    w.add(fused, "tick", staged)
+    w.add(ctrl._tick, "_call", staged)
     return w
 
 
@@ -963,7 +965,10 @@ def profile_controller(
             _part_wraps(ctrl, parts),
             TickBench(ctrl.compute, qs, vs, ts, parts.next_tick),
         ),
-        (_stage_wraps(stages), TickBench(ctrl.compute, qs, vs, ts, stages.next_tick)),
+        (
+            _stage_wraps(ctrl, stages),
+            TickBench(ctrl.compute, qs, vs, ts, stages.next_tick),
+        ),
     )
     plain = TickBench(ctrl.compute, qs, vs, ts)
     plain.skip(warmup)

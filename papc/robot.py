@@ -40,7 +40,9 @@ from .exceptions import (
     ParameterError,
     RobotNotFound,
 )
+from .tick import memory as tick_memory
 from .tick.inputs import finish_dynamics, robot_buffer_size, robot_buffer_views
+from .tick.memory import write_row
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -536,6 +538,7 @@ class Robot:
         # tick reads whole: [q v qm vm M h S] (papc._tick reads the same layout)
         nq, nv, mq, mv = self.nq, self.nv, model.nq, model.nv
         self._ws = np.zeros(robot_buffer_size(nq, nv, mq, mv))
+        self._tick_memory = tick_memory.memory_table()
         self._bind_buffers()
         self._S_or_eye[:] = np.eye(mv) if self._S is None else self._S
         self._qm[:] = pin.neutral(model)
@@ -573,6 +576,10 @@ class Robot:
         self._com_views = (_view2(data.Ag, 6, nv), _view2(data.dAg, 6, nv), data.com[0])
         self._data_views_com = self._data_views + self._com_views
         self._oMf_block = _placements_view(data, self.model.nframes)
+        table = self._tick_memory
+        write_row(table, "oMf", self._oMf_block)
+        for name, view in zip(tick_memory.ROWS[2:], self._data_views_com, strict=True):
+            write_row(table, name, view)
 
     def _bind_buffers(self) -> None:
         """The per-tick buffers as views of ``_ws`` (:mod:`papc.tick.inputs`)."""
@@ -580,6 +587,7 @@ class Robot:
         ws_views = robot_buffer_views(self._ws, nq, nv, mq, mv)
         self._q_buf, self._v_buf, self._qm, self._vm, self.M, self.h = ws_views[:6]
         self._S_or_eye = ws_views[6]
+        write_row(self._tick_memory, "robot_buf", self._ws)
 
     def __getstate__(self) -> dict:
         # views are re-derived on unpickling: copied, they would stop aliasing
@@ -928,6 +936,16 @@ class Robot:
         return self._data_views_com
 
     @property
+    def tick_memory(self) -> np.ndarray:
+        """The addresses and shapes of what a tick reads, (9, 4) int64.
+
+        Rows :data:`papc.tick.memory.ROWS`: :attr:`tick_buffers`, then
+        :attr:`placements` and :attr:`pinocchio_arrays`; rewritten in place when
+        :attr:`data` is replaced, so the compiled tick always reads live memory.
+        """
+        return self._tick_memory
+
+    @property
     def placements(self) -> np.ndarray | None:
         """All frame placements ``data.oMf`` as one (nframes, 12) view, or None.
 
@@ -936,16 +954,25 @@ class Robot:
         """
         return self._oMf_block
 
-    def pinocchio_pass(self) -> None:
-        """Run the tick's Pinocchio calls at the state in :attr:`tick_buffers`.
+    def pinocchio_pass(
+        self, qm: np.ndarray | None = None, vm: np.ndarray | None = None
+    ) -> None:
+        """Run the tick's Pinocchio calls; ``M`` and ``h`` are finished by the tick.
 
-        For the compiled tick, after it copied ``(q, v)``: clears the Jacobian
-        caches and counts an update; ``M`` and ``h`` are finished by the tick.
+        Clears the Jacobian caches and counts an update. The compiled tick copies
+        ``(q, v)`` into :attr:`tick_buffers` itself, after checking them.
+
+        Args:
+            qm: Configuration in the model's coordinates (default: the one in
+                :attr:`tick_buffers`).
+            vm: Velocity in the model's coordinates (default: likewise).
         """
         self._jac_cache.clear()
         self._jacdot_cache.clear()
         self.updates += 1
-        self._pinocchio_pass(self._qm, self._vm)
+        self._pinocchio_pass(
+            self._qm if qm is None else qm, self._vm if vm is None else vm
+        )
 
     # ----------------------------------------------------- cached readers
     def _map(self, J: np.ndarray) -> np.ndarray:

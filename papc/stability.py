@@ -80,7 +80,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import linalg, optimize
 
 from ._checks import gain_vector, positive
 from ._jit import jit
@@ -949,6 +948,8 @@ def hurwitz_check(
 
 def _lyapunov(ac: np.ndarray, q: np.ndarray) -> np.ndarray:
     """P of (38): ``Ac^T P + P Ac + Q = 0``."""
+    from scipy import linalg  # imported on first use: 0.3 s at import
+
     p = linalg.solve_continuous_lyapunov(ac.T, -q)
     return 0.5 * (p + p.T)
 
@@ -972,6 +973,8 @@ def _best_q(ac: np.ndarray) -> tuple[np.ndarray, float]:
     def obj(x: np.ndarray) -> float:
         r, _ = _ratio(ac, q_of(x))
         return -r if math.isfinite(r) else 1e300
+
+    from scipy import optimize  # imported on first use
 
     best_x, best = np.zeros(2), obj(np.zeros(2))
     for x0 in ((0.0, 0.0), (0.0, -4.0), (0.0, 4.0), (1.0, 2.0), (-1.0, 2.0)):

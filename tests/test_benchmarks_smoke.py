@@ -250,7 +250,7 @@ def test_stage_calls_give_the_fused_torques(bench):
     """The profile's stage-by-stage ``fused.tick`` runs the same tick."""
     plain, q0, _ = bench.build_testbed()
     staged = bench.build_testbed()[0]
-    wraps = bench._stage_wraps(bench._Parts())
+    wraps = bench._stage_wraps(staged, bench._Parts())
     qs, vs, ts = bench.smooth_trajectory(plain.robot, q0, 5, 1.0, bench.DT)
     for q, v, t in zip(qs, vs, ts, strict=True):
         tau = plain.compute(q, v, t).copy()
@@ -276,7 +276,6 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     prof = bench.profile_controller(make, 20, 5, block=10)
     parts = prof["parts"]
     for name in (
-        "inputs.copy_inputs",
         "Pinocchio pass (robot.pinocchio_pass)",
         "fused.tick (stages 1-3, compiled)",
         *(name for _bit, name in bench.STAGES),
@@ -290,3 +289,4 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     ctrl = made[0]
     assert "pinocchio_pass" not in vars(ctrl.robot)
     assert "evaluate_commands" not in vars(ctrl._tick)
+    assert ctrl._tick._call is fused.tick  # the controller's own call, put back

@@ -379,3 +379,32 @@ def test_orientation_references_are_fixed_once_bound(panda):
             t.reference = np.eye(3)
         with pytest.raises(ValueError):
             t.reference[0, 0] = 2.0
+
+
+def test_memory_table_views_the_arrays_it_was_given():
+    """papc.tick.memory: the compiled views are the arrays written into the table
+    (C and Fortran order), and a wrong layout is refused."""
+    from papc.tick import memory
+
+    table = memory.memory_table()
+    rng = np.random.default_rng(3)
+    given = {
+        "robot_buf": rng.normal(size=11),
+        "oMf": rng.normal(size=(4, 12)),
+        **{n: np.asfortranarray(rng.normal(size=(6, 5))) for n in ("J", "dJ", "Ag")},
+        "dAg": np.asfortranarray(rng.normal(size=(6, 5))),
+        "M": np.asfortranarray(rng.normal(size=(5, 5))),
+        "nle": rng.normal(size=5),
+        "com": rng.normal(size=3),
+    }
+    for name, arr in given.items():
+        memory.write_row(table, name, arr)
+    views = memory.arrays(table)
+    for name, view in zip(memory.ROWS, views, strict=True):
+        np.testing.assert_array_equal(view, given[name], err_msg=name)
+    memory.write_row(table, "oMf", None)
+    assert memory.arrays(table)[1].shape == (0, 12)
+    with pytest.raises(ValueError, match="expected a float64 array in Fortran order"):
+        memory.write_row(table, "J", np.zeros((6, 5)))
+    with pytest.raises(ValueError, match="expected a float64 array in C order"):
+        memory.write_row(table, "robot_buf", np.zeros(4, dtype=np.float32))

@@ -190,3 +190,61 @@ def test_ctrl_c_while_the_command_loads_is_quiet():
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert b"Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "kind", ["list", "int dtype", "float32", "strided", "int time", "numpy time"]
+)
+def test_inputs_of_other_types_give_the_same_tick(panda, kind):
+    """The hot path takes float64 vectors as they are; anything else numpy can
+    read as one is converted once, gives the same torque, and compiles nothing."""
+    from papc.tick import fused
+
+    q = np.round(Q0 * 4) / 4  # exact in float32
+    ref, got = _ctrl(panda), _ctrl(panda)
+    tau = ref.compute(q, np.zeros(7), 0.0).copy()
+    signatures = len(fused.tick.signatures)
+    t: object = 0.0
+    qq: object = q
+    vv: object = np.zeros(7)
+    if kind == "list":
+        qq, vv = q.tolist(), [0.0] * 7
+    elif kind == "int dtype":
+        vv = np.zeros(7, dtype=np.int64)
+    elif kind == "float32":
+        qq = q.astype(np.float32)
+    elif kind == "strided":
+        qq = np.repeat(q, 2)[::2]
+    elif kind == "int time":
+        t = 0
+    else:
+        t = np.float64(0.0)
+    np.testing.assert_allclose(got.compute(qq, vv, t), tau, rtol=0, atol=1e-9)
+    assert len(fused.tick.signatures) == signatures
+
+
+def test_replaced_pinocchio_data_is_read_live(panda):
+    """Assigning robot.data rebinds what the compiled tick reads (no stale
+    memory): the next tick equals a fresh controller's."""
+    robot = papc.load_robot("panda", locked_joints=FINGERS, geometry=False)
+    c, ref = _ctrl(robot), _ctrl(panda)
+    q, v = Q0, np.full(7, 0.1)
+    c.compute(q, v, 0.0)
+    ref.compute(q, v, 0.0)
+    robot.data = robot.model.createData()
+    np.testing.assert_array_equal(c.compute(q, v, 1e-3), ref.compute(q, v, 1e-3))
+
+
+def test_rejected_state_leaves_the_robot_as_it_was(panda):
+    """A non-finite state is refused before the robot's q, v change."""
+    robot = papc.load_robot("panda", locked_joints=FINGERS, geometry=False)
+    c = _ctrl(robot)
+    c.compute(Q0, np.zeros(7), 0.0)
+    q_before, v_before = robot.q.copy(), robot.v.copy()
+    bad = Q0.copy()
+    bad[3] = np.inf
+    with pytest.raises(NonFiniteError, match=r"^q: expected finite values"):
+        c.compute(bad, np.full(7, 0.5), 1e-3)
+    np.testing.assert_array_equal(robot.q, q_before)
+    np.testing.assert_array_equal(robot.v, v_before)
+    assert c.ticks == 1

@@ -207,7 +207,6 @@ class CompiledTick:
             ws.set("sinusoid_rows", cmd_rows)
             ws.set("sinusoids", cmd_par)
         self.pasfs = self._build_pasfs(spec, sizes_pasf)
-        self._no_block = np.zeros((1, 12))
         self.manifold = robot.nq != robot.nv
         self.q_ref = spec.q_ref if self.manifold else None
         # what each tick passes, looked up once
@@ -221,7 +220,12 @@ class CompiledTick:
         self._arrays = (self.ws.floats, self.ws.ints)
         self._block = bool(self.ws["block"])
         self._robot_buf = robot.tick_buffers  # the robot's own: fixed
+        self._memory = robot.tick_memory  # rewritten in place by the robot
+        self._mapped = robot.actuator_map is not None
+        self._call = self._first_call
         self._plain = self._is_plain()
+        # the first tick compiles the tick's kernels when they are not cached
+        compile_notice(COMPILE_SECONDS, (copy_inputs, fused.tick))
 
     def _is_plain(self) -> bool:
         """Whether a tick needs no Python between the Pinocchio pass and the call."""
@@ -232,8 +236,6 @@ class CompiledTick:
             and not self.manifold
             and not self.python_tasks
         )
-        # the first tick compiles the tick's kernels when they are not cached
-        compile_notice(COMPILE_SECONDS, (copy_inputs, fused.tick))
 
     def _fill_sizes(self, spec: TickSpec, m: int) -> None:
         """The options, gains, null-space term and level layout into the workspace."""
@@ -368,6 +370,12 @@ class CompiledTick:
     def run(self, q: np.ndarray, v: np.ndarray, t: float, commands: bool) -> int:
         """One tick at ``(q, v, t)``; returns :mod:`papc.tick.fused`'s result bits.
 
+        The hot path hands ``(q, v)`` to Pinocchio and to the compiled tick as
+        they are: Pinocchio checks the lengths, the tick the finiteness (before
+        it writes anything). Inputs of another kind (a list, another dtype, a
+        strided array, an int time) go through :meth:`Robot.check_state` once
+        and the tick is made with the converted values.
+
         Args:
             q: Configuration (control coordinates).
             v: Velocity.
@@ -376,66 +384,109 @@ class CompiledTick:
 
         Raises:
             ShapeError: If ``q`` or ``v`` has the wrong length (never read past).
-            NonFiniteError: If ``q`` or ``v`` holds NaN or infinity (the state is
-                left as it was).
+            NonFiniteError: If ``q`` or ``v`` holds NaN or infinity (the
+                controller's and the robot's state are left as they were; Pinocchio's
+                data may hold the rejected state).
         """
-        robot, robot_buf = self.robot, self._robot_buf
-        if not copy_inputs(robot_buf, *self._sizes, q, v):
-            robot.check_state(q, v)  # raises the precise error
+        try:
+            code = self._tick(q, v, t, commands)
+        except (TypeError, ValueError):
+            q2, v2 = self.robot.check_state(q, v)  # raises the precise error
+            q2, v2 = np.ascontiguousarray(q2), np.ascontiguousarray(v2)
+            t2 = float(t)
+            if q2 is q and v2 is v and t2 is t:  # pragma: no cover - not the input
+                raise
+            code = self._tick(q2, v2, t2, commands)
+        if code & fused.BAD_INPUT:
+            self.robot.check_state(q, v)  # raises the precise error
             raise ShapeError(  # pragma: no cover - check_state raised
-                f"q, v: expected finite vectors of lengths ({robot.nq}, {robot.nv})"
+                f"q, v: expected finite vectors of lengths ({self.robot.nq}, "
+                f"{self.robot.nv})"
             )
-        robot.pinocchio_pass()
+        return code
+
+    def _tick(self, q: np.ndarray, v: np.ndarray, t: float, commands: bool) -> int:
+        """:meth:`run` for inputs of the compiled tick's types (else TypeError)."""
+        robot = self.robot
+        if self._mapped:
+            if not copy_inputs(self._robot_buf, *self._sizes, q, v):
+                return fused.BAD_INPUT
+            q, v = robot.q, robot.v
+            robot.pinocchio_pass()
+        else:
+            robot.pinocchio_pass(q, v)  # ValueError on a wrong length
         floats, ints = self._arrays
-        oMf = robot.placements if self._block else None
-        if self._plain and oMf is not None:  # all compiled, placements in place
-            return fused.tick(
-                fused.ALL, t, floats, ints, robot_buf, oMf, *robot.pinocchio_arrays
-            )
-        if oMf is None:
-            oMf = self._frames_one_by_one()
+        memory = self._memory
+        if self._plain:  # all compiled
+            return self._call(fused.ALL, t, floats, ints, memory, q, v)
+        if not self._block:
+            self._frames_one_by_one()
         if self.uses_com:
             self.ws["mass"][()] = robot.data.mass[0]
         if commands and self.python_commands:
             self.evaluate_commands(t)
         if self.manifold:
-            self._posture_error()
+            self._posture_error(q)
         if self.python_tasks:
-            fused.tick(
-                fused.TASKS, t, floats, ints, robot_buf, oMf, *robot.pinocchio_arrays
-            )
+            code = self._call(fused.TASKS, t, floats, ints, memory, q, v)
+            if code & fused.BAD_INPUT:
+                return code
             X, J, Jd = self.ws["x"], self.ws["J"], self.ws["Jd"]
             for task, sl in self.python_tasks:
                 task.fill(X[sl], J[sl], Jd[sl])
-            return fused.tick(
-                fused.PROJECT | fused.LAW,
-                t,
-                floats,
-                ints,
-                robot_buf,
-                oMf,
-                *robot.pinocchio_arrays,
-            )
-        return fused.tick(
-            fused.ALL, t, floats, ints, robot_buf, oMf, *robot.pinocchio_arrays
-        )
+            return self._call(fused.PROJECT | fused.LAW, t, floats, ints, memory, q, v)
+        return self._call(fused.ALL, t, floats, ints, memory, q, v)
 
-    def _frames_one_by_one(self) -> np.ndarray:
+    def _first_call(
+        self,
+        stages: int,
+        t: float,
+        floats: np.ndarray,
+        ints: np.ndarray,
+        memory: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+    ) -> int:
+        """This tick's first :func:`papc.tick.fused.tick`, then ``_call`` is it.
+
+        The first call compiles the tick (or loads it from the cache) for float64
+        vectors and a float time. After it, numba may not compile another
+        specialization (a minute each): an input of another type raises
+        TypeError, which :meth:`run` answers by converting it.
+
+        Raises:
+            TypeError: If ``q``, ``v`` are not contiguous float64 vectors or
+                ``t`` is not a float.
+        """
+        if type(t) is not float or not (_is_float_vector(q) and _is_float_vector(v)):
+            raise TypeError("the compiled tick takes float64 vectors and a float time")
+        code = fused.tick(stages, t, floats, ints, memory, q, v)
+        fused.tick.disable_compile()
+        self._call = fused.tick
+        return code
+
+    def _frames_one_by_one(self) -> None:
         """Write the tasks' frame placements from Python (no block view)."""
-        self.ws["block"][()] = 0
-        self._block = self._plain = False
         H, oMf = self.ws["frames"], self.robot.data.oMf
         for i, fid in enumerate(self.frame_ids):
             H[i] = oMf[fid].homogeneous
-        return self._no_block
 
-    def _posture_error(self) -> None:
+    def _posture_error(self, q: np.ndarray) -> None:
         """``q_ref (-) q`` through Pinocchio when ``nq != nv`` (manifold joints)."""
         ws, robot = self.ws, self.robot
-        if not ws["started"] and ws["take_qref"]:
-            self.q_ref = robot.q.copy()  # the first tick's configuration
+        if not ws["started"] and ws["take_qref"] and np.isfinite(q).all():
+            self.q_ref = np.array(q, dtype=float)  # the first tick's configuration
         if self.q_ref is not None:
-            ws["posture_error"][:] = robot.difference(robot.q, self.q_ref)
+            ws["posture_error"][:] = robot.difference(q, self.q_ref)
+
+
+def _is_float_vector(x: object) -> bool:
+    return (
+        type(x) is np.ndarray
+        and x.dtype == np.float64
+        and x.ndim == 1
+        and x.flags.c_contiguous
+    )
 
 
 def _rows(spec: TickSpec, level: int) -> int:

@@ -49,9 +49,9 @@ from ..constraints.contacts import contact_torques
 from ..constraints.joint_limits import viable_box
 from ..constraints.sns import STATUS_ACTIVE, STATUS_INFEASIBLE, sns_stage
 from ..tasks import _compiled
-from . import impedance, law
+from . import impedance, law, memory
 from .commands import hold_commands, sinusoid_terms
-from .inputs import finish_dynamics, robot_split
+from .inputs import finish_dynamics, robot_split, take_inputs
 from .project import integrate_zbar, project_levels
 from .separation import separate
 from .workspace import F, cube, imat, iscalar, ivec, mat, scalar, set_iscalar, vec
@@ -59,6 +59,7 @@ from .workspace import F, cube, imat, iscalar, ivec, mat, scalar, set_iscalar, v
 __all__ = [
     "ACTIVE",
     "ALL",
+    "BAD_INPUT",
     "BOUNDED",
     "CONTACT",
     "INFEASIBLE",
@@ -87,6 +88,7 @@ BOUNDED = 16  # a joint or torque bound acted (Saturation in the Null Space ran)
 SCALED = 32  # a level was scaled down to stay within the bounds
 INFEASIBLE = 64  # the bounds could not all be met this tick
 CONTACT = 128  # a contact force left its friction cone or a CoP its foot
+BAD_INPUT = 256  # q or v had a wrong length or a non-finite value: nothing ran
 WATCHED = RANK_LOST | NONFINITE | SATURATED | SCALED | INFEASIBLE | CONTACT
 """Result bits the controller's monitor reads (:mod:`papc.monitor`)."""
 
@@ -397,9 +399,7 @@ def torque_output(floats, ints):  # pragma: no cover - compiled
 
 
 @jit
-def tick(
-    stages, t, floats, ints, robot_buf, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com
-):  # pragma: no cover - compiled
+def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
     """The stages ``stages`` (bits) of one tick; returns the result bits.
 
     Args:
@@ -407,21 +407,25 @@ def tick(
         t: Time [s].
         floats: The workspace's float array (:class:`papc.tick.workspace.Workspace`).
         ints: The workspace's int array.
-        robot_buf: The robot's buffers (:mod:`papc.tick.inputs`), holding
-            this tick's ``q`` and ``v``.
-        oMf: Pinocchio's frame placements (nframes, 12), read when ``block``.
-        Jdata: Pinocchio's joint Jacobians ``data.J``.
-        dJdata: Their time variation ``data.dJ``.
-        M_raw: ``data.M`` (crba's upper triangle).
-        nle: ``data.nle``.
-        Ag: The centroidal map ``data.Ag`` (read when a task needs it).
-        dAg: Its time variation ``data.dAg``.
-        com: ``data.com[0]``.
+        memory_table: The robot's :attr:`papc.robot.Robot.tick_memory`: its
+            buffers and Pinocchio's arrays (:mod:`papc.tick.memory`), after the
+            Pinocchio pass at ``(q_in, v_in)``.
+        q_in: Configuration (control coordinates), checked and copied first.
+        v_in: Velocity.
+
+    Returns:
+        The result bits; :data:`BAD_INPUT` alone, with nothing written, when
+        ``q_in`` or ``v_in`` has a wrong length or a non-finite value.
     """
+    robot_buf, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com = memory.arrays(
+        memory_table
+    )
     n = mat(floats, ints, F.J).shape[1]
-    q, v, _, vm, M, h, S = robot_split(
+    q, v, qm, vm, M, h, S = robot_split(
         robot_buf, iscalar(ints, F.nq), n, iscalar(ints, F.mq), iscalar(ints, F.mv)
     )
+    if not take_inputs(q_in, v_in, q, v, qm, vm, iscalar(ints, F.mapped) != 0):
+        return BAD_INPUT
     if stages & TASKS:
         task_rows(
             floats,

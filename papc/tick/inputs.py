@@ -22,6 +22,7 @@ __all__ = [
     "robot_buffer_size",
     "robot_buffer_views",
     "robot_split",
+    "take_inputs",
 ]
 
 
@@ -102,6 +103,39 @@ def copy_inputs(robot_buf, nq, nv, mq, mv, mapped, q_in, v_in):  # pragma: no co
     else:
         qm[:] = q
         vm[:] = v
+    return True
+
+
+@jit
+def take_inputs(q_in, v_in, q, v, qm, vm, mapped):  # pragma: no cover - compiled
+    """Check ``(q_in, v_in)`` and copy them into the robot's ``q``, ``v``.
+
+    The compiled tick's first step; ``qm``, ``vm`` (the model's coordinates) get
+    the same values unless ``mapped`` (then :func:`copy_inputs` wrote them
+    before the Pinocchio pass, and ``q_in``, ``v_in`` are the robot's own
+    buffers). Returns False, with nothing written, if a length is wrong or a
+    value is NaN or infinite.
+    """
+    nq = q.shape[0]
+    nv = v.shape[0]
+    if q_in.shape[0] != nq or v_in.shape[0] != nv:
+        return False
+    bad = 0.0
+    for j in range(nq):
+        bad += q_in[j] * 0.0  # NaN * 0 and inf * 0 are NaN
+    for j in range(nv):
+        bad += v_in[j] * 0.0
+    if bad != 0.0:
+        return False
+    for j in range(nq):
+        q[j] = q_in[j]
+    for j in range(nv):
+        v[j] = v_in[j]
+    if not mapped:
+        for j in range(nq):
+            qm[j] = q_in[j]
+        for j in range(nv):
+            vm[j] = v_in[j]
     return True
 
 
