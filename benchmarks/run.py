@@ -905,6 +905,8 @@ def _part_wraps(ctrl, parts: _Parts) -> _Wraps:
     for task, _sl in tick.python_tasks:
         targets.append((task, "fill", f"fill: {type(task).__name__} ({task.name})"))
     targets.append((tick, "_call", "fused.tick (stages 1-3, compiled)"))
+    targets.append((robot, "torque_pass", "rnea (robot.torque_pass)"))
+    targets.append((fused, "finish_torque", "fused.finish_torque (compiled)"))
     w = _Wraps()
     for obj, attr, name in targets:
         w.add(obj, attr, parts.wrap(name, getattr(obj, attr)))

@@ -225,7 +225,10 @@ class TickMonitor:
         robot, ws = ctrl.robot, ctrl.workspace
         if not (np.isfinite(robot.q).all() and np.isfinite(robot.v).all()):
             where = "the input state (q, v)"
-        elif not (np.isfinite(robot.M).all() and np.isfinite(robot.h).all()):
+            return self._nonfinite_text(t, where)
+        if not ws["uses_mass"]:  # the tick took M qdd + h from rnea: make M, h
+            robot.update_unchecked(robot.q.copy(), robot.v.copy())
+        if not (np.isfinite(robot.M).all() and np.isfinite(robot.h).all()):
             where = "the dynamics (M, h) from Pinocchio"
         else:
             where = "the torque"
@@ -238,6 +241,10 @@ class TickMonitor:
                         lv = next(i for i, s in enumerate(ctrl.slices) if row < s.stop)
                         where += f", level {lv + 1} ({ctrl.levels[lv].name})"
                     break
+        return self._nonfinite_text(t, where)
+
+    @staticmethod
+    def _nonfinite_text(t: float, where: str) -> str:
         return (
             f"t = {t:.6g} s: expected finite torques, got NaN or infinity; it first "
             f"appears in {where}. Check the state, commands and gains for values "

@@ -390,6 +390,7 @@ _JACOBIANS_TV = pin.computeJointJacobiansTimeVariation
 _FRAME_PLACEMENTS = pin.updateFramePlacements
 _CRBA = pin.crba
 _NLE = pin.nonLinearEffects
+_RNEA = pin.rnea
 
 
 def _view2(a: np.ndarray, rows: int, cols: int) -> np.ndarray:
@@ -483,8 +484,12 @@ class Robot:
         data: The Pinocchio data the last :meth:`update` filled.
         nq: Size of the configuration vector in control coordinates.
         nv: Size of the velocity vector in control coordinates (degrees of freedom).
-        M: Joint-space mass matrix at the last update [kg m^2, kg] (nv, nv).
-        h: Nonlinear effects ``C v + g`` at the last update [N m, N] (nv,).
+        M: Joint-space mass matrix at the last update [kg m^2, kg] (nv, nv): after
+            :meth:`update`, and after a control tick whose stages need it
+            (impedance, joint bounds; a plain tick takes ``M qdd + h`` from one
+            ``rnea`` and leaves ``M`` and ``h`` as they were).
+        h: Nonlinear effects ``C v + g`` at the last update [N m, N] (nv,), as
+            ``M``.
         gravity: Whether gravity is on in the dynamics (``h`` includes ``g``).
         locked_joints: Locked URDF joint -> its position [rad] or [m].
         model_dirs: The folders model files must lie in: the URDF's folder and
@@ -578,8 +583,9 @@ class Robot:
         self._oMf_block = _placements_view(data, self.model.nframes)
         table = self._tick_memory
         write_row(table, "oMf", self._oMf_block)
-        for name, view in zip(tick_memory.ROWS[2:], self._data_views_com, strict=True):
+        for name, view in zip(tick_memory.ROWS[2:9], self._data_views_com, strict=True):
             write_row(table, name, view)
+        write_row(table, "tau", data.tau.reshape(nv))
 
     def _bind_buffers(self) -> None:
         """The per-tick buffers as views of ``_ws`` (:mod:`papc.tick.inputs`)."""
@@ -894,7 +900,9 @@ class Robot:
         )
         self.updates += 1
 
-    def _pinocchio_pass(self, qm: np.ndarray, vm: np.ndarray) -> None:
+    def _pinocchio_pass(
+        self, qm: np.ndarray, vm: np.ndarray, dynamics: bool = True
+    ) -> None:
         """The Pinocchio calls of a tick at model coordinates ``(qm, vm)``.
 
         Jacobians and their time variation, frame placements, crba (upper
@@ -906,8 +914,9 @@ class Robot:
         model, data = self.model, self.data
         _JACOBIANS_TV(model, data, qm, vm)
         _FRAME_PLACEMENTS(model, data)
-        _CRBA(model, data, qm)
-        _NLE(model, data, qm, vm)
+        if dynamics:
+            _CRBA(model, data, qm)
+            _NLE(model, data, qm, vm)
         if self._need_com:
             # Ag, dAg and the CoM data.com[0]; the total mass into data.mass[0]
             # (centerOfMass would compute the CoM again: 3.2 against 0.3 us on G1)
@@ -955,7 +964,10 @@ class Robot:
         return self._oMf_block
 
     def pinocchio_pass(
-        self, qm: np.ndarray | None = None, vm: np.ndarray | None = None
+        self,
+        qm: np.ndarray | None = None,
+        vm: np.ndarray | None = None,
+        dynamics: bool = True,
     ) -> None:
         """Run the tick's Pinocchio calls; ``M`` and ``h`` are finished by the tick.
 
@@ -966,13 +978,25 @@ class Robot:
             qm: Configuration in the model's coordinates (default: the one in
                 :attr:`tick_buffers`).
             vm: Velocity in the model's coordinates (default: likewise).
+            dynamics: Run ``crba`` and ``nonLinearEffects`` (``M``, ``h``). A tick
+                whose stages do not need them passes False and takes
+                ``M qdd + h`` from one :meth:`torque_pass` instead; :attr:`M` and
+                :attr:`h` are then left as they were.
         """
         self._jac_cache.clear()
         self._jacdot_cache.clear()
         self.updates += 1
         self._pinocchio_pass(
-            self._qm if qm is None else qm, self._vm if vm is None else vm
+            self._qm if qm is None else qm, self._vm if vm is None else vm, dynamics
         )
+
+    def torque_pass(self, a: np.ndarray) -> None:
+        """``M qdd + h`` into ``data.tau`` by one ``rnea`` at the tick's state.
+
+        Args:
+            a: The joint accelerations in the model's coordinates (mv,).
+        """
+        _RNEA(self.model, self.data, self._qm, self._vm, a)
 
     # ----------------------------------------------------- cached readers
     def _map(self, J: np.ndarray) -> np.ndarray:

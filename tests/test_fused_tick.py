@@ -396,6 +396,7 @@ def test_memory_table_views_the_arrays_it_was_given():
         "M": np.asfortranarray(rng.normal(size=(5, 5))),
         "nle": rng.normal(size=5),
         "com": rng.normal(size=3),
+        "tau": rng.normal(size=5),
     }
     for name, arr in given.items():
         memory.write_row(table, name, arr)

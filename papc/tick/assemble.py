@@ -210,18 +210,13 @@ class CompiledTick:
         self.manifold = robot.nq != robot.nv
         self.q_ref = spec.q_ref if self.manifold else None
         # what each tick passes, looked up once
-        self._sizes = (
-            robot.nq,
-            robot.nv,
-            robot.model.nq,
-            robot.model.nv,
-            robot.actuator_map is not None,
-        )
         self._arrays = (self.ws.floats, self.ws.ints)
         self._block = bool(self.ws["block"])
         self._robot_buf = robot.tick_buffers  # the robot's own: fixed
         self._memory = robot.tick_memory  # rewritten in place by the robot
         self._mapped = robot.actuator_map is not None
+        self._uses_mass = bool(self.ws["uses_mass"])
+        self._qdd_model = self.ws["qdd_model"]
         self._call = self._first_call
         self._plain = self._is_plain()
         # the first tick compiles the tick's kernels when they are not cached
@@ -241,6 +236,7 @@ class CompiledTick:
         """The options, gains, null-space term and level layout into the workspace."""
         ws, robot = self.ws, spec.robot
         ws.set("nq", robot.nq)
+        ws.set("nv", robot.nv)
         ws.set("mq", robot.model.nq)
         ws.set("mv", robot.model.nv)
         ws.set("mapped", robot.actuator_map is not None)
@@ -250,6 +246,9 @@ class CompiledTick:
         ws.set("impedance", spec.impedance)
         ws.set("impedance_parts", spec.impedance_parts)
         ws.set("uses_impedance", bool(spec.impedance_parts.any()))
+        # M and h from crba and nle only where a stage needs them; else the
+        # torque M qdd + h comes from one rnea after the tick
+        ws.set("uses_mass", bool(spec.impedance_parts.any()) or spec.bounds is not None)
         for hold, sl in zip(spec.holds, spec.slices, strict=True):
             ws["hold_rows"][sl] = int(hold)
         ws.set("event_threshold", spec.event_threshold)
@@ -409,16 +408,31 @@ class CompiledTick:
         """:meth:`run` for inputs of the compiled tick's types (else TypeError)."""
         robot = self.robot
         if self._mapped:
-            if not copy_inputs(self._robot_buf, *self._sizes, q, v):
+            if not copy_inputs(self._arrays[1], self._memory, q, v):
                 return fused.BAD_INPUT
             q, v = robot.q, robot.v
-            robot.pinocchio_pass()
-        else:
-            robot.pinocchio_pass(q, v)  # ValueError on a wrong length
+            robot.pinocchio_pass(dynamics=self._uses_mass)
+        else:  # ValueError on a wrong length
+            robot.pinocchio_pass(q, v, self._uses_mass)
         floats, ints = self._arrays
         memory = self._memory
         if self._plain:  # all compiled
-            return self._call(fused.ALL, t, floats, ints, memory, q, v)
+            code = self._call(fused.ALL, t, floats, ints, memory, q, v)
+        else:
+            code = self._python_stages(q, v, t, commands)
+        if code & fused.TORQUE_PENDING:  # M qdd + h by one rnea
+            robot.torque_pass(self._qdd_model)
+            code ^= fused.TORQUE_PENDING
+            code |= fused.finish_torque(floats, ints, memory)
+        return code
+
+    def _python_stages(
+        self, q: np.ndarray, v: np.ndarray, t: float, commands: bool
+    ) -> int:
+        """The compiled tick with what Python adds between its stages."""
+        robot = self.robot
+        floats, ints = self._arrays
+        memory = self._memory
         if not self._block:
             self._frames_one_by_one()
         if self.uses_com:
@@ -427,15 +441,15 @@ class CompiledTick:
             self.evaluate_commands(t)
         if self.manifold:
             self._posture_error(q)
-        if self.python_tasks:
-            code = self._call(fused.TASKS, t, floats, ints, memory, q, v)
-            if code & fused.BAD_INPUT:
-                return code
-            X, J, Jd = self.ws["x"], self.ws["J"], self.ws["Jd"]
-            for task, sl in self.python_tasks:
-                task.fill(X[sl], J[sl], Jd[sl])
-            return self._call(fused.PROJECT | fused.LAW, t, floats, ints, memory, q, v)
-        return self._call(fused.ALL, t, floats, ints, memory, q, v)
+        if not self.python_tasks:
+            return self._call(fused.ALL, t, floats, ints, memory, q, v)
+        code = self._call(fused.TASKS, t, floats, ints, memory, q, v)
+        if code & fused.BAD_INPUT:
+            return code
+        X, J, Jd = self.ws["x"], self.ws["J"], self.ws["Jd"]
+        for task, sl in self.python_tasks:
+            task.fill(X[sl], J[sl], Jd[sl])
+        return self._call(fused.PROJECT | fused.LAW, t, floats, ints, memory, q, v)
 
     def _first_call(
         self,

@@ -70,7 +70,9 @@ __all__ = [
     "SATURATED",
     "SCALED",
     "TASKS",
+    "TORQUE_PENDING",
     "WATCHED",
+    "finish_torque",
     "tick",
 ]
 
@@ -89,6 +91,7 @@ SCALED = 32  # a level was scaled down to stay within the bounds
 INFEASIBLE = 64  # the bounds could not all be met this tick
 CONTACT = 128  # a contact force left its friction cone or a CoP its foot
 BAD_INPUT = 256  # q or v had a wrong length or a non-finite value: nothing ran
+TORQUE_PENDING = 512  # qdd is ready: rnea, then finish_torque (no M in the tick)
 WATCHED = RANK_LOST | NONFINITE | SATURATED | SCALED | INFEASIBLE | CONTACT
 """Result bits the controller's monitor reads (:mod:`papc.monitor`)."""
 
@@ -120,7 +123,8 @@ def task_rows(
 ):  # pragma: no cover - compiled
     """Stage 1: dynamics in control coordinates and every built-in task's rows."""
     mapped = iscalar(ints, F.mapped) != 0
-    finish_dynamics(M_raw, nle, S, mapped, M, h)
+    if iscalar(ints, F.uses_mass):
+        finish_dynamics(M_raw, nle, S, mapped, M, h)
     frame_placements(floats, ints, oMf)
     H = cube(floats, ints, F.frames)
     J6 = cube(floats, ints, F.frame_J)
@@ -222,8 +226,13 @@ def projection(floats, ints, q, v):  # pragma: no cover - compiled
 
 
 @jit
-def control_law(t, floats, ints, q, v, M, h):  # pragma: no cover - compiled
-    """Stage 3: commands, PASFs, PD law (29), ``qdd``, ``tau``; the result bits."""
+def control_law(t, floats, ints, q, v, M, h, S):  # pragma: no cover - compiled
+    """Stage 3: commands, PASFs, PD law (29), ``qdd``, ``tau``; the result bits.
+
+    Without ``uses_mass`` it stops at ``qdd`` (written in the model's coordinates
+    too) and returns :data:`TORQUE_PENDING`: the caller runs Pinocchio's
+    ``rnea`` (``M qdd + h`` in one pass) and :func:`finish_torque`.
+    """
     sinusoid_terms(t, floats, ints)
     start = scalar(floats, ints, F.separation_start)
     has_start = iscalar(ints, F.has_start) != 0
@@ -286,10 +295,46 @@ def control_law(t, floats, ints, q, v, M, h):  # pragma: no cover - compiled
             use_null,
             qdd,
         )
+        if not iscalar(ints, F.uses_mass):
+            mapped = iscalar(ints, F.mapped) != 0
+            law.to_model(qdd, S, mapped, vec(floats, ints, F.qdd_model))
+            return result | TORQUE_PENDING
         law.torques(M, qdd, h, vec(floats, ints, F.tau_raw))
+    return result | torque_stage(floats, ints)
+
+
+@jit
+def torque_stage(floats, ints):  # pragma: no cover - compiled
+    """After ``tau_raw``: the contact forces, the finiteness check, saturation."""
+    result = 0
     if iscalar(ints, F.has_contacts):
         result |= contact_wrenches(floats, ints)
     return result | torque_output(floats, ints)
+
+
+@jit
+def finish_torque(floats, ints, memory_table):  # pragma: no cover - compiled
+    """Stage 3 after Pinocchio's ``rnea``: ``tau_raw``, then :func:`torque_stage`.
+
+    ``tau_raw`` is ``data.tau`` (``S^T data.tau`` when the robot has an actuator
+    map); returns :func:`torque_stage`'s result bits.
+    """
+    tau_model = memory.arrays(memory_table)[9]
+    raw = vec(floats, ints, F.tau_raw)
+    if iscalar(ints, F.mapped):
+        n = mat(floats, ints, F.J).shape[1]
+        S = robot_split(
+            memory.arrays(memory_table)[0],
+            iscalar(ints, F.nq),
+            n,
+            iscalar(ints, F.mq),
+            iscalar(ints, F.mv),
+        )[6]
+        law.from_model(tau_model, S, raw)
+    else:
+        for j in range(raw.shape[0]):
+            raw[j] = tau_model[j]
+    return torque_stage(floats, ints)
 
 
 @jit
@@ -417,7 +462,7 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
         The result bits; :data:`BAD_INPUT` alone, with nothing written, when
         ``q_in`` or ``v_in`` has a wrong length or a non-finite value.
     """
-    robot_buf, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com = memory.arrays(
+    robot_buf, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com, _ = memory.arrays(
         memory_table
     )
     n = mat(floats, ints, F.J).shape[1]
@@ -449,5 +494,5 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
         projection(floats, ints, q, v)
     result = 0
     if stages & LAW:
-        result = control_law(t, floats, ints, q, v, M, h)
+        result = control_law(t, floats, ints, q, v, M, h, S)
     return result

@@ -10,11 +10,11 @@ the dynamics in control coordinates and ``S`` (mv, nv) the actuator map
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit import jit
+from . import memory
+from .workspace import F, iscalar
 
 __all__ = [
     "copy_inputs",
@@ -71,38 +71,38 @@ def robot_split(robot_buf, nq, nv, mq, mv):  # pragma: no cover - compiled
 
 
 @jit
-def copy_inputs(robot_buf, nq, nv, mq, mv, mapped, q_in, v_in):  # pragma: no cover
-    """Copy ``(q, v)`` into the robot's buffers and map them to the model's.
+def copy_inputs(ints, memory_table, q_in, v_in):  # pragma: no cover - compiled
+    """Check ``(q, v)``, copy them into the robot's buffers, map them to the model's.
 
-    Returns False if ``q_in`` or ``v_in`` has the wrong length (nothing read
-    past its end) or holds NaN or infinity; the robot's state is then left as
-    it was.
+    For a robot with an actuator map, before the Pinocchio pass: ``qm = S q``,
+    ``vm = S v``. Returns False if ``q_in`` or ``v_in`` has the wrong length
+    (nothing read past its end) or holds NaN or infinity; the robot's state is
+    then left as it was.
+
+    Args:
+        ints: The workspace's int array (sizes ``nq``, ``nv``, ``mq``, ``mv``).
+        memory_table: The robot's :attr:`papc.robot.Robot.tick_memory`.
+        q_in: Configuration (control coordinates).
+        v_in: Velocity.
     """
-    if q_in.shape[0] != nq or v_in.shape[0] != nv:
+    robot_buf = memory.arrays(memory_table)[0]
+    q, v, qm, vm, _, _, S = robot_split(
+        robot_buf,
+        iscalar(ints, F.nq),
+        iscalar(ints, F.nv),
+        iscalar(ints, F.mq),
+        iscalar(ints, F.mv),
+    )
+    if not take_inputs(q_in, v_in, q, v, qm, vm, True):
         return False
-    for j in range(nq):
-        if not math.isfinite(q_in[j]):
-            return False
-    for j in range(nv):
-        if not math.isfinite(v_in[j]):
-            return False
-    q, v, qm, vm, _, _, S = robot_split(robot_buf, nq, nv, mq, mv)
-    for j in range(nq):
-        q[j] = q_in[j]
-    for j in range(nv):
-        v[j] = v_in[j]
-    if mapped:
-        for r in range(mq):
-            sq = 0.0
-            sv = 0.0
-            for c in range(nq):
-                sq += S[r, c] * q[c]
-                sv += S[r, c] * v[c]
-            qm[r] = sq
-            vm[r] = sv
-    else:
-        qm[:] = q
-        vm[:] = v
+    for r in range(qm.shape[0]):
+        sq = 0.0
+        sv = 0.0
+        for c in range(q.shape[0]):
+            sq += S[r, c] * q[c]
+            sv += S[r, c] * v[c]
+        qm[r] = sq
+        vm[r] = sv
     return True
 
 

@@ -1,13 +1,14 @@
 """The robot's memory a tick reads, handed to the compiled tick as one table.
 
-Every tick reads nine arrays that belong to the robot: its buffer array
-(:mod:`papc.tick.inputs`) and eight of Pinocchio's (``data.oMf`` as one block,
+Every tick reads ten arrays that belong to the robot: its buffer array
+(:mod:`papc.tick.inputs`) and nine of Pinocchio's (``data.oMf`` as one block,
 ``data.J``, ``data.dJ``, ``data.M``, ``data.nle``, ``data.Ag``, ``data.dAg``,
-``data.com[0]``). Passed one by one, each costs the compiled call's entry about
-0.15 us (numba unboxes every array argument); instead the robot keeps their
-addresses and shapes in one int64 table (:attr:`papc.robot.Robot.tick_memory`,
-rewritten whenever its ``data`` or buffers are replaced) and :func:`arrays`
-rebuilds the arrays inside the compiled code, without a copy.
+``data.com[0]``, ``data.tau``). Passed one by one, each costs the compiled
+call's entry about 0.15 us (numba unboxes every array argument); instead the
+robot keeps their addresses and shapes in one int64 table
+(:attr:`papc.robot.Robot.tick_memory`, rewritten whenever its ``data`` or
+buffers are replaced) and :func:`arrays` rebuilds the arrays inside the
+compiled code, without a copy.
 
 The table's rows are :data:`ROWS`; each is ``[address, rows, cols, order]``
 (order 0: C, 1: Fortran; a 1-D array has ``cols = 1``). An address of 0 means
@@ -25,7 +26,7 @@ from .._jit import jit
 
 __all__ = ["ROWS", "arrays", "memory_table", "write_row"]
 
-ROWS = ("robot_buf", "oMf", "J", "dJ", "M", "nle", "Ag", "dAg", "com")
+ROWS = ("robot_buf", "oMf", "J", "dJ", "M", "nle", "Ag", "dAg", "com", "tau")
 """The table's rows, in order: what :func:`arrays` returns."""
 
 _C, _FORTRAN = 0, 1
@@ -76,10 +77,11 @@ def arrays(table):  # pragma: no cover - compiled
         _f_matrix(table, 6),
         _f_matrix(table, 7),
         _vector(table, 8),
+        _vector(table, 9),
     )
 
 
-_ORDERS = {"robot_buf": _C, "oMf": _C, "nle": _C, "com": _C}
+_ORDERS = {"robot_buf": _C, "oMf": _C, "nle": _C, "com": _C, "tau": _C}
 
 
 def write_row(table: np.ndarray, name: str, array: np.ndarray | None) -> None:

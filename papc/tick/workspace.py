@@ -158,11 +158,14 @@ FIELDS: tuple[Field, ...] = (
     Field("contact_weight", ("nfc",), "f", "contacts: force metric scales"),
     # robot
     Field("nq", (), "i", "configuration size, control coordinates"),
+    Field("nv", (), "i", "velocity size, control coordinates"),
     Field("mq", (), "i", "the model's configuration size"),
     Field("mv", (), "i", "the model's velocity size"),
     Field("mapped", (), "i", "1 when the robot has an actuator map"),
     Field("block", (), "i", "1 when placements are read in Pinocchio's memory"),
     Field("uses_com", (), "i", "1 when a task needs the centroidal map"),
+    Field("uses_mass", (), "i", "1 when a stage needs M, h (else tau by one rnea)"),
+    Field("qdd_model", ("mv",), "f", "qdd in the model's coordinates (for rnea)"),
 )
 """The table: one line per buffer."""
 
