@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import priority
-from ._checks import is_float_vector, positive
+from ._checks import positive
 from .constraints.contacts import Contact, contact_level, resolve_contacts
 from .constraints.joint_limits import JointLimits
 from .constraints.sns import STATUS_INFEASIBLE
@@ -240,15 +240,15 @@ class Controller(RunTimeOptions):
                 previous call's.
             ConcurrencyError: If another thread is inside this controller.
         """
-        if not (is_float_vector(q) and is_float_vector(v)):
-            q, v = self.robot.check_state(q, v)  # lengths and finiteness: the tick
-        t = self._monitor.checked_time(t)
-        self._tick.evaluate_commands(t, checked=True)
+        # q, v: the tick checks lengths and finiteness itself, before any write
+        monitor = self._monitor
+        t = monitor.checked_time(t)
+        tick = self._tick
+        if tick.python_commands:
+            tick.evaluate_commands(t, checked=True)
         self._run(q, v, t, commands=False)
-        self._monitor.last_t = t
-        return snapshot(
-            t, self._ws, self._result_layout, self.saturated, self.separation_active
-        )
+        monitor.last_t = t
+        return snapshot(t, self._ws, self._result_layout, self.last_code)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The hot path: the tick without time checks or a result object.

@@ -94,6 +94,11 @@ class TickMonitor:
                 previous call's.
             NonFiniteError: If ``t`` is NaN or infinite.
         """
+        last = self.last_t
+        if type(t) is float and t - t == 0.0 and last is not None:  # finite
+            dt = self.ctrl.dt
+            if t > last and abs(t - last - dt) <= 0.01 * dt:
+                return t  # the common case: one dt after the previous step
         if isinstance(t, bool) or not isinstance(
             t, (int, float, np.floating, np.integer)
         ):

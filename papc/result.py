@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import priority
+from .tick.fused import ACTIVE as _ACTIVE
+from .tick.fused import SATURATED as _SATURATED
 
 if TYPE_CHECKING:
     from .tick.workspace import Workspace
@@ -332,22 +334,19 @@ def level_diagnostics(
     return tuple(out)
 
 
-def snapshot(
-    t: float, ws: Workspace, layout: ResultLayout, saturated: bool, active: bool
-) -> ControlResult:
+def snapshot(t: float, ws: Workspace, layout: ResultLayout, code: int) -> ControlResult:
     """A :class:`ControlResult` of the tick just made: one copy of its outputs.
 
     Args:
         t: Time of the tick [s].
         ws: The controller's workspace (:class:`papc.tick.workspace.Workspace`).
         layout: Where the result's arrays are.
-        saturated: Whether the torque was clipped.
-        active: Whether the separated law ran.
+        code: The tick's result bits (:mod:`papc.tick.fused`).
     """
     return ControlResult(
         t,
-        saturated,
-        active,
+        code & _SATURATED != 0,
+        code & _ACTIVE != 0,
         ws.floats[layout.span].copy(),
         ws.ints[layout.ispan].copy(),
         layout,

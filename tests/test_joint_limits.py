@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 import reference_sns
 from conftest import PANDA_FINGERS
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from test_random_robots import random_chain
 
@@ -473,8 +473,13 @@ def level_residuals(pb, qdd, scale):
     tight=st.floats(0.2, 1.0),
     torque=st.booleans(),
 )
+# pinned joints leave sub-problems worse conditioned than Gamma: here the NumPy
+# reference itself meets level 1 to 4.8e-9 of its size (the compiled stage 2.3e-9)
+@example(seed=4767, stack=(7, (3, 2, 1)), tight=0.5, torque=False)
 def test_strict_priority_with_bounds(seed, stack, tight, torque):
-    """A lower level never disturbs a higher one the bounds leave feasible."""
+    """A lower level never disturbs a higher one the bounds leave feasible (to
+    1e-8 of the level's size: the SNS solves each level with the joints pinned
+    so far, whose conditioning the residual carries)."""
     n, dims = stack
     pb = chain_problem(seed, n, dims)
     if pb["proj"].rank_deficient:
@@ -490,7 +495,7 @@ def test_strict_priority_with_bounds(seed, stack, tight, torque):
     for i, (err, size) in enumerate(level_residuals(pb, res.qdd, res.scale)):
         dropped = res.scale[i] == 0 and res.status & STATUS_LEVEL_DROPPED
         if not dropped:
-            assert err <= 1e-9 * size, (i, res.scale)
+            assert err <= 1e-8 * size, (i, res.scale)
     if res.feasible:
         assert np.all(res.qdd >= lo - 1e-8) and np.all(res.qdd <= hi + 1e-8)
     # a different command of the lowest level (or null space): higher levels
