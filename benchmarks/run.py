@@ -31,7 +31,7 @@ load from another process hits every configuration alike):
 * the machine (CPU, cores, versions, BLAS threading variables, load average).
 
 With ``--profile`` it also times the parts of a tick by wrapping them on the
-live objects (``papc.tick.inputs.copy_inputs``, ``robot.pinocchio_pass``, the
+live objects (``papc.tick.inputs.copy_inputs``, the robot's Pinocchio pass, the
 Python commands and task fills, ``papc.tick.fused.tick``) and, in separate
 blocks, the fused tick's three stages (``task_rows``, ``projection``,
 ``control_law``) by calling ``fused.tick`` with one stage bit at a time: the
@@ -894,10 +894,10 @@ NOT_WRAPPED = (
 
 def _part_wraps(ctrl, parts: _Parts) -> _Wraps:
     """Wrappers for every Python-level call of ``CompiledTick.run``."""
-    tick, robot = ctrl._tick, ctrl.robot
+    tick = ctrl._tick
     targets = [
         (assemble, "copy_inputs", "inputs.copy_inputs"),
-        (robot, "pinocchio_pass", "Pinocchio pass (robot.pinocchio_pass)"),
+        (tick, "_pass", "Pinocchio pass (robot.tick_calls)"),
         (tick, "evaluate_commands", "Python commands (evaluate_commands)"),
         (tick, "_frames_one_by_one", "frame placements from Python"),
         (tick, "_posture_error", "posture error (robot.difference)"),
@@ -905,7 +905,7 @@ def _part_wraps(ctrl, parts: _Parts) -> _Wraps:
     for task, _sl in tick.python_tasks:
         targets.append((task, "fill", f"fill: {type(task).__name__} ({task.name})"))
     targets.append((tick, "_call", "fused.tick (stages 1-3, compiled)"))
-    targets.append((robot, "torque_pass", "rnea (robot.torque_pass)"))
+    targets.append((tick, "_torque", "rnea (robot.tick_calls)"))
     targets.append((fused, "finish_torque", "fused.finish_torque (compiled)"))
     w = _Wraps()
     for obj, attr, name in targets:
@@ -947,9 +947,10 @@ def profile_controller(
     """Time the parts of ``Controller.compute`` by wrapping them on live objects.
 
     Wrapped (blocks "parts"): ``papc.tick.inputs.copy_inputs`` (as
-    ``papc.tick.assemble`` calls it), ``robot.pinocchio_pass``, the compiled
-    tick's Python commands, Python frame placements and posture error
-    (``nq != nv``), each user task's ``fill``, and ``papc.tick.fused.tick``.
+    ``papc.tick.assemble`` calls it), the Pinocchio pass and ``rnea``
+    (``robot.tick_calls``), the compiled tick's Python commands, Python frame
+    placements and posture error (``nq != nv``), each user task's ``fill``, and
+    ``papc.tick.fused.tick``.
     In blocks "stages", ``fused.tick`` runs its stages ``task_rows``,
     ``projection``, ``control_law`` one call each (:data:`STAGES`); what is
     compiled inside them cannot be wrapped (:data:`NOT_WRAPPED`). Blocks of

@@ -257,8 +257,10 @@ class Controller(RunTimeOptions):
         :attr:`zbar`, :attr:`periodic`, :attr:`diagnostics`, ...).
 
         Args:
-            q: Configuration, float64 array (nq,) (length and finiteness checked).
-            v: Velocity, float64 array (nv,).
+            q: Configuration (nq,): a contiguous float64 array is used as it is,
+                anything else NumPy reads as a vector is converted (length and
+                finiteness checked in the tick, before anything is written).
+            v: Velocity (nv,), likewise.
             t: Time [s].
 
         Returns:
@@ -266,9 +268,10 @@ class Controller(RunTimeOptions):
             buffer, overwritten by the next tick (copy it to keep it).
 
         Raises:
-            NonFiniteError: If the torque comes out NaN or infinite (the error
-                names the first stage with a non-finite output).
-            ShapeError: If ``q`` or ``v`` has the wrong length.
+            NonFiniteError: If ``q`` or ``v`` holds NaN or infinity, or the
+                torque comes out NaN or infinite (the error names the first stage
+                with a non-finite output).
+            ShapeError: If ``q`` or ``v`` has the wrong length or is not a vector.
             ConcurrencyError: If another thread is inside this controller.
         """
         return self._run(q, v, t, commands=True)

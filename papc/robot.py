@@ -24,7 +24,7 @@ import importlib.resources
 import os
 import sys
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -989,6 +989,47 @@ class Robot:
         self._pinocchio_pass(
             self._qm if qm is None else qm, self._vm if vm is None else vm, dynamics
         )
+
+    def tick_calls(
+        self, dynamics: bool
+    ) -> tuple[Callable[[np.ndarray, np.ndarray], None], Callable[[np.ndarray], None]]:
+        """The tick's Pinocchio calls as two plain functions, for a hot loop.
+
+        ``pass_(qm, vm)`` is :meth:`pinocchio_pass` (``dynamics`` fixed) and
+        ``torque(a)`` is :meth:`torque_pass`, without their method and property
+        lookups (about 0.5 us a tick); both read the robot's current :attr:`data`.
+
+        Args:
+            dynamics: Whether the pass runs ``crba`` and ``nonLinearEffects``.
+
+        Returns:
+            ``(pass_, torque)``.
+        """
+        model, robot = self.model, self
+        jac, jacdot = self._jac_cache, self._jacdot_cache
+        qm_buf, vm_buf = self._qm, self._vm
+        jtv, ufp, crba, nle, rnea = _JACOBIANS_TV, _FRAME_PLACEMENTS, _CRBA, _NLE, _RNEA
+
+        def pass_(qm: np.ndarray, vm: np.ndarray) -> None:
+            data = robot._data
+            if jac:
+                jac.clear()
+            if jacdot:
+                jacdot.clear()
+            robot.updates += 1
+            jtv(model, data, qm, vm)
+            ufp(model, data)
+            if dynamics:
+                crba(model, data, qm)
+                nle(model, data, qm, vm)
+            if robot._need_com:
+                pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
+                pin.computeTotalMass(model, data)
+
+        def torque(a: np.ndarray) -> None:
+            rnea(model, robot._data, qm_buf, vm_buf, a)
+
+        return pass_, torque
 
     def torque_pass(self, a: np.ndarray) -> None:
         """``M qdd + h`` into ``data.tau`` by one ``rnea`` at the tick's state.

@@ -276,7 +276,7 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     prof = bench.profile_controller(make, 20, 5, block=10)
     parts = prof["parts"]
     for name in (
-        "Pinocchio pass (robot.pinocchio_pass)",
+        "Pinocchio pass (robot.tick_calls)",
         "fused.tick (stages 1-3, compiled)",
         *(name for _bit, name in bench.STAGES),
         "glue (compute, CompiledTick.run)",
@@ -287,6 +287,6 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     assert prof["tick"]["samples"] == prof["staged_tick"]["samples"] == 20
     assert (fused.tick, assemble.copy_inputs) == originals
     ctrl = made[0]
-    assert "pinocchio_pass" not in vars(ctrl.robot)
+    assert ctrl._tick._pass.__name__ == "pass_"  # the robot's own, put back
     assert "evaluate_commands" not in vars(ctrl._tick)
     assert ctrl._tick._call is fused.tick  # the controller's own call, put back

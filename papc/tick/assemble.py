@@ -23,7 +23,7 @@ from ..exceptions import ShapeError
 from ..pasf import PASF
 from ..tasks import _compiled
 from . import fused
-from .inputs import copy_inputs
+from .inputs import copy_inputs, robot_buffer_views
 from .project import scratch_size
 from .workspace import Workspace
 
@@ -217,6 +217,11 @@ class CompiledTick:
         self._mapped = robot.actuator_map is not None
         self._uses_mass = bool(self.ws["uses_mass"])
         self._qdd_model = self.ws["qdd_model"]
+        self._pass, self._torque = robot.tick_calls(self._uses_mass)
+        # the model's coordinates in the robot's buffers (mapped: copy_inputs)
+        self._qm, self._vm = robot_buffer_views(
+            robot.tick_buffers, robot.nq, robot.nv, robot.model.nq, robot.model.nv
+        )[2:4]
         self._call = self._first_call
         self._plain = self._is_plain()
         # the first tick compiles the tick's kernels when they are not cached
@@ -407,21 +412,21 @@ class CompiledTick:
     def _tick(self, q: np.ndarray, v: np.ndarray, t: float, commands: bool) -> int:
         """:meth:`run` for inputs of the compiled tick's types (else TypeError)."""
         robot = self.robot
-        if self._mapped:
-            if not copy_inputs(self._arrays[1], self._memory, q, v):
-                return fused.BAD_INPUT
-            q, v = robot.q, robot.v
-            robot.pinocchio_pass(dynamics=self._uses_mass)
-        else:  # ValueError on a wrong length
-            robot.pinocchio_pass(q, v, self._uses_mass)
         floats, ints = self._arrays
         memory = self._memory
+        if self._mapped:
+            if not copy_inputs(ints, memory, q, v):
+                return fused.BAD_INPUT
+            q, v = robot.q, robot.v
+            self._pass(self._qm, self._vm)
+        else:  # ValueError on a wrong length
+            self._pass(q, v)
         if self._plain:  # all compiled
             code = self._call(fused.ALL, t, floats, ints, memory, q, v)
         else:
             code = self._python_stages(q, v, t, commands)
         if code & fused.TORQUE_PENDING:  # M qdd + h by one rnea
-            robot.torque_pass(self._qdd_model)
+            self._torque(self._qdd_model)
             code ^= fused.TORQUE_PENDING
             code |= fused.finish_torque(floats, ints, memory)
         return code
