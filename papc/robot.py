@@ -314,6 +314,10 @@ def _validate_urdf(
     if root.tag != "robot":
         raise ModelError(f"{path}: expected a <robot> root element, got <{root.tag}>")
     dofs, mimic = _urdf.check_urdf(root, path)
+    if not check_meshes:
+        # papc's own check covers the structure Pinocchio reads; yourdfpy (2.3 s
+        # to import: trimesh, scipy.spatial) is for the meshes
+        return dofs, mimic
     import yourdfpy
 
     try:

@@ -223,6 +223,7 @@ class CompiledTick:
             robot.tick_buffers, robot.nq, robot.nv, robot.model.nq, robot.model.nv
         )[2:4]
         self._call = self._first_call
+        self._copy = self._first_copy
         self._plain = self._is_plain()
         # the first tick compiles the tick's kernels when they are not cached
         compile_notice(COMPILE_SECONDS, (copy_inputs, fused.tick))
@@ -415,7 +416,7 @@ class CompiledTick:
         floats, ints = self._arrays
         memory = self._memory
         if self._mapped:
-            if not copy_inputs(ints, memory, q, v):
+            if not self._copy(ints, memory, q, v):
                 return fused.BAD_INPUT
             q, v = robot.q, robot.v
             self._pass(self._qm, self._vm)
@@ -483,6 +484,23 @@ class CompiledTick:
         fused.tick.disable_compile()
         self._call = fused.tick
         return code
+
+    def _first_copy(
+        self, ints: np.ndarray, memory: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> bool:
+        """The first input copy; then ``_copy`` is :func:`copy_inputs` itself.
+
+        One compiled signature, as :meth:`_first_call`.
+
+        Raises:
+            TypeError: If ``q``, ``v`` are not contiguous float64 vectors.
+        """
+        if not (_is_float_vector(q) and _is_float_vector(v)):
+            raise TypeError("the input copy takes float64 vectors")
+        ok = copy_inputs(ints, memory, q, v)
+        copy_inputs.disable_compile()
+        self._copy = copy_inputs
+        return ok
 
     def _frames_one_by_one(self) -> None:
         """Write the tasks' frame placements from Python (no block view)."""
