@@ -329,8 +329,6 @@ def _validate_urdf(
         )
     except Exception as exc:  # yourdfpy raises many kinds; name them all here
         raise ModelError(f"{path}: invalid URDF: {exc}") from exc
-    if not check_meshes:
-        return dofs, mimic
     roots = [path.parent, *package_dirs]
     for link in urdf.robot.links:
         for kind, elems in (("visual", link.visuals), ("collision", link.collisions)):
