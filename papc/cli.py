@@ -7,7 +7,11 @@ Subcommands:
   write its log, figures and, optionally, an HTML animation or a live view.
 - ``papc bode``: the PASF Bode plot (the paper's Fig. 2) for a period and rho.
 - ``papc stability``: the stability checks of a scenario's separated levels, or
-  of gains given on the command line.
+  of gains given on the command line; with ``--map``, the exact test over a 2-D
+  gain grid on Dask, drawn as a map.
+- ``papc sweep SCENARIO --set PATH=SPEC ...``: a scenario over a grid (or random
+  samples) of its fields, each point a Dask task (a local cluster, or
+  ``--scheduler ADDRESS``), streamed to ``results.csv`` with resume.
 - ``papc frames ROBOT``: the joints and frames of a robot, to write tasks with.
 
 Exit status: 0 on success, 1 on an error (one line on stderr,
@@ -976,6 +980,11 @@ def build_parser() -> argparse.ArgumentParser:
             "  papc run my.toml --duration 2     a scenario file, first 2 s\n"
             "  papc bode --period 3 --rho 0.01   the PASF Bode plot (Fig. 2)\n"
             "  papc stability my.toml            stability of its separated levels\n"
+            "  papc stability --map kap=log:10:1e4:40 --map kav=log:0.1:1e3:40 \\\n"
+            "      --kpp 6400 --kpv 480 --period 3 --rho 0.01\n"
+            "                                    the exact test over a gain grid\n"
+            "  papc sweep my.toml --set 'levels[1].pasf.rho=log:0.01:1:8'\n"
+            "                                    a gain sweep on a local Dask cluster\n"
             "  papc frames panda                 frames and joints to write tasks\n"
             "\n"
             "exit status: 0 ok, 1 error, 2 usage error, 130 interrupted, 143 "
