@@ -73,16 +73,10 @@ class TickMonitor:
         self.infeasible_warned = False
         self.contact_since: float | None = None  # start of a contact episode [s]
         self.contact_ticks = 0  # ticks with a force or CoP outside
-        self._episode = False
-
-    @property
-    def episode(self) -> bool:
-        """Whether an episode (rank loss, scaling, contacts) is running.
-
-        The controller then hands every tick to :meth:`after_tick`, so that the
-        episode's end is seen.
-        """
-        return self._episode
+        # whether an episode (rank loss, scaling, contacts) is running: the
+        # controller then hands every tick to after_tick, so that its end is seen
+        # (a plain attribute: read every tick)
+        self.episode = False
 
     def checked_time(self, t: object) -> float:
         """``t`` as a finite float later than the previous step's; warn on jitter.
@@ -139,7 +133,7 @@ class TickMonitor:
             self._scaling(code, t)
         if code & fused.CONTACT or self.contact_since is not None:
             self._contacts(code, t)
-        self._episode = (
+        self.episode = (
             any(self.rank_lost)
             or self.scaled_since is not None
             or self.contact_since is not None
