@@ -80,7 +80,7 @@ import papc  # noqa: E402
 from papc.commands import Sinusoid  # noqa: E402
 from papc.controller import Controller, Gains, Level, Posture  # noqa: E402
 from papc.tasks import CenterOfMass, FrameOrientation, FramePosition  # noqa: E402
-from papc.tick import assemble, fused  # noqa: E402
+from papc.tick import fused  # noqa: E402
 from papc.tick.project import SVD  # noqa: E402
 
 SCHEMA = 1
@@ -896,7 +896,7 @@ def _part_wraps(ctrl, parts: _Parts) -> _Wraps:
     """Wrappers for every Python-level call of ``CompiledTick.run``."""
     tick = ctrl._tick
     targets = [
-        (assemble, "copy_inputs", "inputs.copy_inputs"),
+        (tick, "_copy", "inputs.copy_inputs (actuator map)"),
         (tick, "_pass", "Pinocchio pass (robot.tick_calls)"),
         (tick, "evaluate_commands", "Python commands (evaluate_commands)"),
         (tick, "_frames_one_by_one", "frame placements from Python"),

@@ -276,6 +276,7 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     prof = bench.profile_controller(make, 20, 5, block=10)
     parts = prof["parts"]
     for name in (
+        "inputs.copy_inputs (actuator map)",  # the testbed has one
         "Pinocchio pass (robot.tick_calls)",
         "fused.tick (stages 1-3, compiled)",
         *(name for _bit, name in bench.STAGES),
@@ -290,3 +291,4 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     assert ctrl._tick._pass.__name__ == "pass_"  # the robot's own, put back
     assert "evaluate_commands" not in vars(ctrl._tick)
     assert ctrl._tick._call is fused.tick  # the controller's own call, put back
+    assert ctrl._tick._copy is assemble.copy_inputs
