@@ -79,7 +79,12 @@ from reference_controller import ReferenceController  # noqa: E402
 import papc  # noqa: E402
 from papc.commands import Sinusoid  # noqa: E402
 from papc.controller import Controller, Gains, Level, Posture  # noqa: E402
-from papc.tasks import CenterOfMass, FrameOrientation, FramePosition  # noqa: E402
+from papc.tasks import (  # noqa: E402
+    CenterOfMass,
+    FrameOrientation,
+    FramePose,
+    FramePosition,
+)
 from papc.tick import fused  # noqa: E402
 from papc.tick.project import SVD  # noqa: E402
 
@@ -98,6 +103,12 @@ ROBOTS = (
     ("testbed", "testbed (dual_xyz, 2 levels, L=30000)", (12.0, None), 2.5),
     ("panda", "Panda (3 levels, L=20000)", (15.0, 9.0), 2.5),
     ("large", "G1 29 DOF (4 levels, L=20000)", (40.0, None), None),
+    (
+        "anchor",
+        "Panda 9 DOF, hand pose + posture (TSID's workload)",
+        (None, None),
+        None,
+    ),
 )
 #: robots whose tick is timed again with ``limits=True`` (issue 12)
 LIMITED = ("panda", "large")
@@ -297,6 +308,28 @@ def build_panda(kind: str = "numba", robot=None, limits=None):
     return ctrl, q0
 
 
+#: the anchors' Panda state (../shared/anchors/common.py: Q_READY, fingers kept)
+ANCHOR_Q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02, 0.02])
+
+
+def build_anchor(kind: str = "numba", robot=None, limits=None):
+    """The papc side of ``../shared/anchors/``: the work of TSID's step there.
+
+    The 9-DOF Panda (fingers kept), level 1 ``FramePose("panda_hand")`` with
+    ``Gains(100, 20)`` holding the pose at ``ANCHOR_Q0``, ``Posture(kp=10)`` in
+    the null space. (The anchors time TSID and papc on their own trajectory at
+    1 ms; this row times papc on this suite's trajectory, next to its floor.)
+    """
+    robot = robot or papc.load_robot("panda", geometry=False)
+    q0 = ANCHOR_Q0.copy()
+    robot.update(q0, np.zeros(robot.nv))
+    task = FramePose("panda_hand", robot=robot)
+    level = Level(task, gains=Gains(100.0, 20.0), command=task.value(), name="pose")
+    posture = Posture(kp=10.0, kv=2.0 * math.sqrt(10.0))
+    ctrl = make_controller(kind, robot, [level], DT, null_space=posture, limits=limits)
+    return ctrl, q0
+
+
 def _g1_q0(robot) -> np.ndarray:
     pose = {
         "left_hip_pitch_joint": -0.2,
@@ -491,12 +524,13 @@ def _build(key: str, kind: str, robots: dict, limits=None) -> tuple:
         ctrl, q0, source = build_testbed(kind)
         return ctrl, q0, 1.0, {"source": source}  # separated law on, PASF running
     if key not in robots:
-        robots[key] = (
-            papc.load_robot("panda", locked_joints=PANDA_FINGERS, geometry=False)
-            if key == "panda"
-            else papc.load_robot("g1", geometry=False)
-        )
-    build = build_panda if key == "panda" else build_large
+        robots[key] = {
+            "panda": lambda: papc.load_robot(
+                "panda", locked_joints=PANDA_FINGERS, geometry=False
+            ),
+            "anchor": lambda: papc.load_robot("panda", geometry=False),
+        }.get(key, lambda: papc.load_robot("g1", geometry=False))()
+    build = {"panda": build_panda, "anchor": build_anchor}.get(key, build_large)
     ctrl, q0 = build(kind, robots[key], limits=limits)
     return ctrl, q0, 0.0, {}
 
