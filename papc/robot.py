@@ -395,6 +395,32 @@ _NLE = pin.nonLinearEffects
 _RNEA = pin.rnea
 
 
+def _pinocchio_calls(
+    model: pin.Model,
+    data: pin.Data,
+    qm: np.ndarray,
+    vm: np.ndarray,
+    dynamics: bool,
+    com: bool,
+) -> None:
+    """A tick's Pinocchio pass at model coordinates ``(qm, vm)``.
+
+    Jacobians and their time variation, frame placements, with ``dynamics``
+    crba (upper triangle in ``data.M``) and nonlinear effects, with ``com`` the
+    centre-of-mass terms.
+    """
+    _JACOBIANS_TV(model, data, qm, vm)
+    _FRAME_PLACEMENTS(model, data)
+    if dynamics:
+        _CRBA(model, data, qm)
+        _NLE(model, data, qm, vm)
+    if com:
+        # Ag, dAg and the CoM data.com[0]; the total mass into data.mass[0]
+        # (centerOfMass would compute the CoM again: 3.2 against 0.3 us on G1)
+        pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
+        pin.computeTotalMass(model, data)
+
+
 def _view2(a: np.ndarray, rows: int, cols: int) -> np.ndarray:
     """``a`` as a (rows, cols) view of the same memory (never a copy)."""
     if a.shape == (rows, cols):
@@ -913,17 +939,7 @@ class Robot:
         tick both call it; the caller clears the Jacobian caches and finishes
         ``M`` and ``h``.
         """
-        model, data = self.model, self.data
-        _JACOBIANS_TV(model, data, qm, vm)
-        _FRAME_PLACEMENTS(model, data)
-        if dynamics:
-            _CRBA(model, data, qm)
-            _NLE(model, data, qm, vm)
-        if self._need_com:
-            # Ag, dAg and the CoM data.com[0]; the total mass into data.mass[0]
-            # (centerOfMass would compute the CoM again: 3.2 against 0.3 us on G1)
-            pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
-            pin.computeTotalMass(model, data)
+        _pinocchio_calls(self.model, self._data, qm, vm, dynamics, self._need_com)
 
     # ------------------------------------------------ the compiled tick's view
     @property
@@ -1010,23 +1026,15 @@ class Robot:
         model, robot = self.model, self
         jac, jacdot = self._jac_cache, self._jacdot_cache
         qm_buf, vm_buf = self._qm, self._vm
-        jtv, ufp, crba, nle, rnea = _JACOBIANS_TV, _FRAME_PLACEMENTS, _CRBA, _NLE, _RNEA
+        rnea = _RNEA
 
         def pass_(qm: np.ndarray, vm: np.ndarray) -> None:
-            data = robot._data
             if jac:
                 jac.clear()
             if jacdot:
                 jacdot.clear()
             robot.updates += 1
-            jtv(model, data, qm, vm)
-            ufp(model, data)
-            if dynamics:
-                crba(model, data, qm)
-                nle(model, data, qm, vm)
-            if robot._need_com:
-                pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
-                pin.computeTotalMass(model, data)
+            _pinocchio_calls(model, robot._data, qm, vm, dynamics, robot._need_com)
 
         def torque(a: np.ndarray) -> None:
             rnea(model, robot._data, qm_buf, vm_buf, a)
