@@ -193,7 +193,8 @@ def test_ctrl_c_while_the_command_loads_is_quiet():
 
 
 @pytest.mark.parametrize(
-    "kind", ["list", "int dtype", "float32", "strided", "int time", "numpy time"]
+    "kind",
+    ["list", "int dtype", "float32", "strided", "read-only", "int time", "numpy time"],
 )
 def test_inputs_of_other_types_give_the_same_tick(panda, kind):
     """The hot path takes float64 vectors as they are; anything else numpy can
@@ -202,6 +203,8 @@ def test_inputs_of_other_types_give_the_same_tick(panda, kind):
 
     q = np.round(Q0 * 4) / 4  # exact in float32
     ref, got = _ctrl(panda), _ctrl(panda)
+    for c in (ref, got):  # a first tick (compiled, then strict), then the odd one
+        c.compute(q, np.zeros(7), -1e-3)
     tau = ref.compute(q, np.zeros(7), 0.0).copy()
     signatures = len(fused.tick.signatures)
     t: object = 0.0
@@ -215,6 +218,9 @@ def test_inputs_of_other_types_give_the_same_tick(panda, kind):
         qq = q.astype(np.float32)
     elif kind == "strided":
         qq = np.repeat(q, 2)[::2]
+    elif kind == "read-only":  # e.g. a row of a recorded log, np.frombuffer
+        qq = q.copy()
+        qq.flags.writeable = False
     elif kind == "int time":
         t = 0
     else:

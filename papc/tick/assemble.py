@@ -397,11 +397,11 @@ class CompiledTick:
             code = self._tick(q, v, t, commands)
         except (TypeError, ValueError):
             q2, v2 = self.robot.check_state(q, v)  # raises the precise error
-            q2, v2 = np.ascontiguousarray(q2), np.ascontiguousarray(v2)
-            t2 = float(t)
-            if q2 is q and v2 is v and t2 is t:  # pragma: no cover - not the input
-                raise
-            code = self._tick(q2, v2, t2, commands)
+            if type(t) is float and _is_float_vector(q) and _is_float_vector(v):
+                raise  # the inputs were not the cause
+            # the compiled tick's one signature: own, writable, contiguous float64
+            q2, v2 = np.array(q2, dtype=np.float64), np.array(v2, dtype=np.float64)
+            code = self._tick(q2, v2, float(t), commands)
         if code & fused.BAD_INPUT:
             self.robot.check_state(q, v)  # raises the precise error
             raise ShapeError(  # pragma: no cover - check_state raised
@@ -518,11 +518,16 @@ class CompiledTick:
 
 
 def _is_float_vector(x: object) -> bool:
+    """Whether ``x`` has the compiled tick's type (a writable float64 vector).
+
+    Contiguous and writable: a read-only array is another numba type.
+    """
     return (
         type(x) is np.ndarray
         and x.dtype == np.float64
         and x.ndim == 1
         and x.flags.c_contiguous
+        and x.flags.writeable
     )
 
 
