@@ -35,9 +35,10 @@ if TYPE_CHECKING:
 
 __all__ = ["COMPILE_SECONDS", "CompiledTick", "PasfSpec", "TickSpec"]
 
-COMPILE_SECONDS = 60.0
-"""The compile time of the tick's kernels announced to the user [s] (measured:
-43 s of CPU on this project's 2-core machine, 60-100 s of wall time under load)."""
+COMPILE_SECONDS = 150.0
+"""The compile time of the tick's kernels announced to the user [s]. Measured on
+this project's 2-core machine, 2026-12-17, in its slow regime (empty numba cache:
+import, the experiment's build and its first tick): 174 s of wall time."""
 
 
 class PasfSpec(NamedTuple):
