@@ -213,7 +213,6 @@ class CompiledTick:
         # what each tick passes, looked up once
         self._arrays = (self.ws.floats, self.ws.ints)
         self._block = bool(self.ws["block"])
-        self._robot_buf = robot.tick_buffers  # the robot's own: fixed
         self._memory = robot.tick_memory  # rewritten in place by the robot
         self._mapped = robot.actuator_map is not None
         self._uses_mass = bool(self.ws["uses_mass"])
