@@ -940,7 +940,7 @@ def _part_wraps(ctrl, parts: _Parts) -> _Wraps:
         targets.append((task, "fill", f"fill: {type(task).__name__} ({task.name})"))
     targets.append((tick, "_call", "fused.tick (stages 1-3, compiled)"))
     targets.append((tick, "_torque", "rnea (robot.tick_calls)"))
-    targets.append((fused, "finish_torque", "fused.finish_torque (compiled)"))
+    targets.append((tick, "_finish", "fused.finish_torque (compiled)"))
     w = _Wraps()
     for obj, attr, name in targets:
         w.add(obj, attr, parts.wrap(name, getattr(obj, attr)))

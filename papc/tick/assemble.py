@@ -10,7 +10,8 @@ controller resolved from its levels and options). It fills the workspace
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -219,11 +220,13 @@ class CompiledTick:
         self._qdd_model = self.ws["qdd_model"]
         self._pass, self._torque = robot.tick_calls(self._uses_mass)
         # the model's coordinates in the robot's buffers (mapped: copy_inputs)
-        self._qm, self._vm = robot_buffer_views(
+        views = robot_buffer_views(
             robot.tick_buffers, robot.nq, robot.nv, robot.model.nq, robot.model.nv
-        )[2:4]
+        )
+        self._q_own, self._v_own, self._qm, self._vm = views[:4]
         self._call = self._first_call
         self._copy = self._first_copy
+        self._finish = self._first_finish
         self._plain = self._is_plain()
         # the first tick compiles the tick's kernels when they are not cached
         compile_notice(COMPILE_SECONDS, (copy_inputs, fused.tick))
@@ -412,13 +415,12 @@ class CompiledTick:
 
     def _tick(self, q: np.ndarray, v: np.ndarray, t: float, commands: bool) -> int:
         """:meth:`run` for inputs of the compiled tick's types (else TypeError)."""
-        robot = self.robot
         floats, ints = self._arrays
         memory = self._memory
         if self._mapped:
             if not self._copy(ints, memory, q, v):
                 return fused.BAD_INPUT
-            q, v = robot.q, robot.v
+            q, v = self._q_own, self._v_own
             self._pass(self._qm, self._vm)
         else:  # ValueError on a wrong length
             self._pass(q, v)
@@ -429,7 +431,7 @@ class CompiledTick:
         if code & fused.TORQUE_PENDING:  # M qdd + h by one rnea
             self._torque(self._qdd_model)
             code ^= fused.TORQUE_PENDING
-            code |= fused.finish_torque(floats, ints, memory)
+            code |= self._finish(floats, ints, memory)
         return code
 
     def _python_stages(
@@ -482,7 +484,9 @@ class CompiledTick:
             raise TypeError("the compiled tick takes float64 vectors and a float time")
         code = fused.tick(stages, t, floats, ints, memory, q, v)
         fused.tick.disable_compile()
-        self._call = fused.tick
+        # mapped: every call gets the robot's own buffers (copy_inputs checked
+        # the user's), so the tick may skip numba's dispatch
+        self._call = _compiled_entry(fused.tick) if self._mapped else fused.tick
         return code
 
     def _first_copy(
@@ -502,6 +506,19 @@ class CompiledTick:
         self._copy = copy_inputs
         return ok
 
+    def _first_finish(
+        self, floats: np.ndarray, ints: np.ndarray, memory: np.ndarray
+    ) -> int:
+        """The first :func:`papc.tick.fused.finish_torque`; then ``_finish`` is it.
+
+        Its arguments are the tick's own arrays, always of one type, so after
+        the first call ``_finish`` is the compiled entry itself (no dispatch).
+        """
+        code = fused.finish_torque(floats, ints, memory)
+        fused.finish_torque.disable_compile()
+        self._finish = _compiled_entry(fused.finish_torque)
+        return code
+
     def _frames_one_by_one(self) -> None:
         """Write the tasks' frame placements from Python (no block view)."""
         H, oMf = self.ws["frames"], self.robot.data.oMf
@@ -515,6 +532,29 @@ class CompiledTick:
             self.q_ref = np.array(q, dtype=float)  # the first tick's configuration
         if self.q_ref is not None:
             ws["posture_error"][:] = robot.difference(q, self.q_ref)
+
+
+def _compiled_entry(kernel: Any) -> Callable[..., Any]:
+    """A compiled kernel's machine-code entry, without numba's type dispatch.
+
+    Calling the dispatcher resolves the arguments' types on every call (0.2-0.5
+    us for a tick's arguments); its one compiled overload's ``entry_point`` is
+    that overload's own wrapper. The wrapper does not check dtype or
+    dimensions, so it is only given arrays papc owns (the workspace, the
+    memory table, the robot's buffers), never a user's input.
+
+    Args:
+        kernel: A numba dispatcher with exactly one compiled signature.
+
+    Returns:
+        The overload's entry, or ``kernel`` itself if it has another number of
+        signatures or numba keeps its entries elsewhere.
+    """
+    signatures = kernel.signatures
+    if len(signatures) != 1:
+        return kernel
+    entry = getattr(kernel.overloads.get(signatures[0]), "entry_point", None)
+    return entry if callable(entry) else kernel
 
 
 def _is_float_vector(x: object) -> bool:
