@@ -409,3 +409,46 @@ def test_memory_table_views_the_arrays_it_was_given():
         memory.write_row(table, "J", np.zeros((6, 5)))
     with pytest.raises(ValueError, match="expected a float64 array in C order"):
         memory.write_row(table, "robot_buf", np.zeros(4, dtype=np.float32))
+
+
+def test_mapped_tick_calls_the_compiled_entry_after_the_first():
+    """The testbed's tick and finish_torque skip numba's dispatch after their first
+    call (their arguments are papc's own arrays), with the torques of a controller
+    that ticks through the dispatcher."""
+    from papc import experiment
+    from papc.tick import assemble, fused
+
+    b = experiment.build("proposed", dt=1e-3, t0=-3.2, t1=-2.0)
+    tick = b.controller._tick
+    lb = b.simulator.run(b.q0, b.v0, b.t0, b.t1)
+    assert tick._call is not fused.tick and tick._call is not tick._first_call
+    assert tick._finish is not fused.finish_torque
+    assert tick._call is assemble._compiled_entry(fused.tick)
+    # the same run with every call through the dispatchers
+    a = experiment.build("proposed", dt=1e-3, t0=-3.2, t1=-2.0)
+    a.controller.compute(a.q0, a.v0, a.t0)
+    a.controller._tick._call = fused.tick
+    a.controller._tick._finish = fused.finish_torque
+    a.controller.reset()
+    la = a.simulator.run(a.q0, a.v0, a.t0, a.t1)
+    assert a.controller._tick._call is fused.tick
+    np.testing.assert_array_equal(lb.tau, la.tau)
+
+
+def test_compiled_entry_needs_exactly_one_signature():
+    """papc.tick.assemble._compiled_entry: the one overload's entry, else the
+    dispatcher itself."""
+    import numba
+
+    from papc.tick.assemble import _compiled_entry
+
+    @numba.njit(cache=False)
+    def add(a, b):
+        return a + b
+
+    assert _compiled_entry(add) is add  # nothing compiled yet
+    add(1.0, 2.0)
+    entry = _compiled_entry(add)
+    assert entry is not add and entry(1.5, 2.0) == 3.5
+    add(1, 2)
+    assert _compiled_entry(add) is add  # two signatures: dispatch stays
