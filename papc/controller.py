@@ -358,6 +358,37 @@ class Controller(RunTimeOptions):
     )
 
     @property
+    def contact_forces(self) -> np.ndarray | None:
+        """The last tick's contact forces [N] and moments [N m] (None: no contacts).
+
+        Stacked in contact order, 3 per point contact and 6 (force, then moment
+        about the frame's origin) per 6-D contact, world-aligned, acting on the
+        robot. A view of the tick's workspace.
+        """
+        return None if self.contacts is None else self._ws["contact_forces"]
+
+    @property
+    def contacts_in_cone(self) -> np.ndarray | None:
+        """Per contact, whether the last tick's force lay in its friction cone.
+
+        (ncon,) bool, a new array; None without contacts.
+        """
+        if self.contacts is None:
+            return None
+        return self._ws["contact_flags"][0] != 0
+
+    @property
+    def cop_inside(self) -> np.ndarray | None:
+        """Per contact, whether the last tick's centre of pressure lay in its foot.
+
+        (ncon,) bool, a new array (True for point contacts); None without
+        contacts.
+        """
+        if self.contacts is None:
+            return None
+        return self._ws["contact_flags"][1] != 0
+
+    @property
     def bounds_feasible(self) -> bool:
         """Whether the last tick met every joint bound (True without limits)."""
         return not int(self._ws["bound_status"]) & STATUS_INFEASIBLE

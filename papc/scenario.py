@@ -101,7 +101,7 @@ _MUJOCO_KEYS = (
 )
 #: ``[[contacts]]``: a :class:`papc.Contact` each; their presence loads the robot
 #: with a floating base (a free-flyer root joint)
-_CONTACT_KEYS = ("frame", "kind", "friction", "size")
+_CONTACT_KEYS = ("frame", "kind", "friction", "size", "center")
 _CONTROLLER_KEYS = (
     "separation_start",
     "damping",
@@ -1258,6 +1258,9 @@ class _Builder:
             size = tab.get("size")
             if size is not None:
                 size = ctx.vector(size, f"{path}.size", 2)
+            center = tab.get("center")
+            if center is not None:
+                center = ctx.vector(center, f"{path}.center", 2)
             out.append(
                 ctx.call(
                     path,
@@ -1270,6 +1273,7 @@ class _Builder:
                         tab.get("friction", 0.7), f"{path}.friction", minimum=0
                     ),
                     size=size,
+                    center=center,
                 )
             )
         return out

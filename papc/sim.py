@@ -532,12 +532,20 @@ _ARRAYS = (
     "joint_saturation",
     "level_scale",
     "bounds_feasible",
+    "contact_forces",
+    "contacts_in_cone",
+    "cop_inside",
     "q_end",
     "v_end",
 )
 #: Arrays a log of a controller without ``limits`` holds with zero columns and
 #: that logs written before they existed lack (:meth:`Log.load` fills them in).
 _BOUND_ARRAYS = ("joint_saturation", "level_scale", "bounds_feasible")
+#: Arrays a log of a controller without contacts holds with zero columns and that
+#: logs written before they existed lack (:meth:`Log.load` fills them in).
+_CONTACT_ARRAYS = ("contact_forces", "contacts_in_cone", "cop_inside")
+#: Metadata keys of logs written before they existed, and their default.
+_LATER_META: dict[str, Any] = {"contact_frames": [], "contact_kinds": []}
 _META = (
     "joint_names",
     "joint_units",
@@ -555,6 +563,8 @@ _META = (
     "limit_violations",
     "force_frames",
     "t_end",
+    "contact_frames",
+    "contact_kinds",
 )
 _TASK_ARRAYS = (
     "x",
@@ -577,6 +587,8 @@ _NAME_LISTS = (
     "units",
     "level_names",
     "force_names",
+    "contact_frames",
+    "contact_kinds",
 )
 
 
@@ -593,6 +605,8 @@ def _log_meta(data: dict[str, np.ndarray], name: str) -> dict[str, Any]:
         raise FileFormatError(f"{name}: __meta__: malformed JSON ({exc})") from exc
     if not isinstance(meta, dict):
         raise FileFormatError(f"{name}: __meta__: expected a JSON object")
+    for key, default in _LATER_META.items():
+        meta.setdefault(key, default)
     missing = [k for k in (*_META, "force_names") if k not in meta]
     if missing:
         raise FileFormatError(f"{name}: __meta__: missing keys {missing}")
@@ -698,6 +712,21 @@ def _check_log_shapes(
             checks.append(
                 (key, arr, (n, *arr.shape[1:]), "b" if arr.ndim == 1 else "f")
             )
+    ncon = len(meta["contact_frames"])
+    if len(meta["contact_kinds"]) != ncon or not set(meta["contact_kinds"]) <= {
+        "6d",
+        "point",
+    }:
+        raise FileFormatError(
+            f"{name}: __meta__.contact_kinds: expected '6d' or 'point' per contact "
+            f"frame ({ncon}), got {list(meta['contact_kinds'])}"
+        )
+    nfc = sum(6 if kind == "6d" else 3 for kind in meta["contact_kinds"])
+    if "contact_forces" in arrays:
+        checks.append(("contact_forces", arrays["contact_forces"], (n, nfc), "f"))
+    for key in ("contacts_in_cone", "cop_inside"):
+        if key in arrays:
+            checks.append((key, arrays[key], (n, ncon), "b"))
     for key, arr, shape, kind in checks:
         if arr.shape != shape:
             raise FileFormatError(
@@ -777,6 +806,14 @@ class Log:
             (N, 0) without ``limits``.
         bounds_feasible: Whether the tick met every joint bound (N,) (all True
             without ``limits``).
+        contact_forces: The contacts' forces [N] and (6-D contacts) moments
+            [N m], world-aligned at each contact frame's origin, acting on the
+            robot, stacked in ``contact_frames`` order (N, 3 or 6 per contact);
+            (N, 0) without contacts.
+        contacts_in_cone: Per contact, whether its force lay in its friction
+            cone (N, ncon) bool.
+        cop_inside: Per contact, whether its centre of pressure lay inside its
+            foot (N, ncon) bool (True for point contacts).
         forces: Disturbance name -> world force [N] (N, 3).
         force_magnitude: Disturbance name -> force magnitude [N] (N,).
         joint_names: Control coordinate names (nv,).
@@ -798,6 +835,8 @@ class Log:
             "position", "velocity": {joint: ticks}}``, model joints.
         force_frames: Disturbance name -> the frame its recorded force acts on
             (a push's frame, a ball's first frame), for viewers.
+        contact_frames: The contacts' frames (ncon,), empty without contacts.
+        contact_kinds: Their kinds, ``"6d"`` or ``"point"`` (ncon,).
         q_end: Configuration after the last step (nq,).
         v_end: Velocity after the last step (nv,).
         t_end: Time after the last step [s].
@@ -824,6 +863,11 @@ class Log:
     )
     level_scale: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     bounds_feasible: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    contact_forces: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    contacts_in_cone: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 0), dtype=bool)
+    )
+    cop_inside: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
     forces: dict[str, np.ndarray] = field(default_factory=dict)
     force_magnitude: dict[str, np.ndarray] = field(default_factory=dict)
     joint_names: tuple[str, ...] = ()
@@ -844,6 +888,8 @@ class Log:
     q_end: np.ndarray = field(default_factory=lambda: np.zeros(0))
     v_end: np.ndarray = field(default_factory=lambda: np.zeros(0))
     t_end: float = 0.0
+    contact_frames: tuple[str, ...] = ()
+    contact_kinds: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -989,6 +1035,11 @@ class Log:
             if key not in data:
                 if key in _BOUND_ARRAYS:  # a log of a controller without limits
                     continue
+                if key in _CONTACT_ARRAYS and not meta["contact_frames"]:
+                    # a log without contacts, or written before they were logged
+                    kind = float if key == "contact_forces" else bool
+                    arrays[key] = np.zeros((data["t"].shape[0], 0), dtype=kind)
+                    continue
                 raise FileFormatError(f"{name}: expected array {key!r}, missing")
             arrays[key] = data[key]
         names = meta.pop("force_names")
@@ -1053,12 +1104,26 @@ class Log:
             add("level_scale", scaled, ["-"] * len(scaled), self.level_scale)
             heads.append("bounds_feasible [-]")
             blocks.append(self.bounds_feasible[:, None].astype(float))
+        self._contact_columns(heads, blocks)
         for name, f in self.forces.items():
             heads.extend(f"force[{name}] {c} [N]" for c in "xyz")
             blocks.append(np.asarray(f, dtype=float))
             heads.append(f"force_magnitude[{name}] [N]")
             blocks.append(np.asarray(self.force_magnitude[name], dtype=float)[:, None])
         return heads, np.hstack(blocks)
+
+    def _contact_columns(self, heads: list[str], blocks: list[np.ndarray]) -> None:
+        """The contacts' columns of :meth:`columns` (none without contacts)."""
+        if not self.contact_frames:
+            return
+        for frame, kind in zip(self.contact_frames, self.contact_kinds, strict=True):
+            heads.extend(f"contact_force[{frame}] f{c} [N]" for c in "xyz")
+            if kind == "6d":
+                heads.extend(f"contact_force[{frame}] m{c} [N m]" for c in "xyz")
+        blocks.append(np.asarray(self.contact_forces, dtype=float))
+        for key in ("contacts_in_cone", "cop_inside"):
+            heads.extend(f"{key}[{frame}] [-]" for frame in self.contact_frames)
+            blocks.append(np.asarray(getattr(self, key), dtype=float))
 
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write the samples to a CSV file, one header row then one row a sample.
@@ -1364,7 +1429,8 @@ class Simulator:
                 us = {vu[r] for r in np.flatnonzero(S[:, k])}
                 units.append(us.pop() if len(us) == 1 else "-")
             self._joint_units = tuple(units)
-        self._joint_names = tuple(robot.joint_names)
+        # one name per velocity entry (a free flyer's six: root_joint[0..5])
+        self._joint_names = tuple(vn) if S is None else tuple(robot.joint_names)
         if nq == n and S is not None:
             self._q_names, self._q_units = self._joint_names, self._joint_units
         elif nq == n:
@@ -1842,6 +1908,14 @@ class _Recorder:
         self.joint_sat = np.zeros((self.rows, nb), dtype=np.int8)
         self.scale = np.ones((self.rows, ks))
         self.feasible = np.ones(self.rows, dtype=bool)
+        spec = getattr(ctrl, "contacts", None)
+        contacts = () if spec is None else tuple(spec.contacts)
+        self.contact_frames = tuple(c.frame for c in contacts)
+        self.contact_kinds = tuple(c.kind for c in contacts)
+        nfc = sum(c.dim for c in contacts)
+        self.cforce = np.zeros((self.rows, nfc))
+        self.cone = np.ones((self.rows, len(contacts)), dtype=bool)
+        self.cop = np.ones((self.rows, len(contacts)), dtype=bool)
         self.count = 0
         self._t = np.zeros(1)
         self._zeros = np.zeros(n)
@@ -1896,6 +1970,10 @@ class _Recorder:
             self.joint_sat[k] = c.joint_saturation
             self.scale[k] = c.level_scale
             self.feasible[k] = c.bounds_feasible
+        if self.contact_frames:
+            self.cforce[k] = c.contact_forces
+            self.cone[k] = c.contacts_in_cone
+            self.cop[k] = c.cop_inside
         self.count = k + 1
 
     def log(self, count, q_end, v_end, t_end, limits) -> Log:
@@ -1927,6 +2005,11 @@ class _Recorder:
             joint_saturation=self.joint_sat[:count],
             level_scale=self.scale[:count],
             bounds_feasible=self.feasible[:count],
+            contact_forces=self.cforce[:count],
+            contacts_in_cone=self.cone[:count],
+            cop_inside=self.cop[:count],
+            contact_frames=self.contact_frames,
+            contact_kinds=self.contact_kinds,
             forces=forces,
             force_magnitude=force_mag,
             joint_names=sim._joint_names,

@@ -112,8 +112,9 @@ class ReferenceController:
         f = D * (np.linalg.pinv(Jc[:, :6].T * D) @ tau[:6])
         self.contact_forces = f
         cone, inside, o = [], [], 0
-        for fid, k, mu, (lx, ly) in zip(
-            spec.frame_ids, spec.kinds, spec.friction, spec.size, strict=True
+        per_contact = (spec.frame_ids, spec.kinds, spec.friction, spec.size)
+        for fid, k, mu, (lx, ly), (cx, cy) in zip(
+            *per_contact, spec.center, strict=True
         ):
             R = robot.data.oMf[fid].rotation
             fl = R.T @ f[o : o + 3] if k == 6 else f[o : o + 3]  # point: world z
@@ -121,7 +122,7 @@ class ReferenceController:
             if k == 6:
                 ml = R.T @ f[o + 3 : o + 6]
                 p = np.array([-ml[1], ml[0]]) / fl[2] if fl[2] > 0 else np.full(2, 9e9)
-                inside.append(abs(p[0]) <= lx / 2 and abs(p[1]) <= ly / 2)
+                inside.append(abs(p[0] - cx) <= lx / 2 and abs(p[1] - cy) <= ly / 2)
             else:
                 inside.append(True)
             o += k

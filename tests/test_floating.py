@@ -43,11 +43,20 @@ def standing(robot: papc.Robot) -> np.ndarray:
 
 
 def controller(
-    robot, q0, *, pelvis_kp=100.0, com_cmd=None, size=(0.10, 0.05), sway=0.02
+    robot,
+    q0,
+    *,
+    pelvis_kp=100.0,
+    com_cmd=None,
+    size=(0.10, 0.05),
+    sway=0.02,
+    center=None,
 ):
     """CoM (separated, a lateral sway), pelvis orientation, posture; two feet."""
-    robot.update(q0, np.zeros(robot.nv))
-    com = robot.data.com[0].copy() if com_cmd is None else com_cmd
+    if com_cmd is None:  # robot.data.com is current only once a CoM task asked
+        com = pin.centerOfMass(robot.model, robot.model.createData(), q0).copy()
+    else:
+        com = com_cmd
     sway = papc.Sinusoid(amplitude=[0.0, sway, 0.0], period=2.0, offset=com)
     levels = [
         papc.Level(
@@ -63,7 +72,9 @@ def controller(
             gains=papc.Gains(pelvis_kp, 2 * np.sqrt(pelvis_kp)),
         ),
     ]
-    contacts = [papc.Contact(f, kind="6d", friction=0.7, size=size) for f in FEET]
+    contacts = [
+        papc.Contact(f, kind="6d", friction=0.7, size=size, center=center) for f in FEET
+    ]
     return papc.Controller(
         robot,
         levels,
@@ -209,6 +220,41 @@ def test_contact_warning_once_per_episode(g1):
     assert res.contacts_in_cone.tolist() == [True, True]
 
 
+def test_cop_box_about_its_center(g1):
+    """The CoP check is about the foot's centre: standing, the CoP sits near the
+    ankle frame; a 4 cm box there holds it, the same box centred 5 cm ahead does
+    not, and the reference agrees at every state."""
+    q0 = standing(g1)
+    at_ankle = controller(g1, q0, sway=0.0)  # 10 x 5 cm about the ankle frame
+    res = at_ankle.step(q0, np.zeros(g1.nv), 0.0)
+    forces = res.contact_forces
+    cop_x = at_ankle.workspace["contact_cop"][:, 0]
+    assert res.cop_inside.tolist() == [True, True]
+    assert (np.abs(cop_x - 0.02) < 0.005).all()  # the CoM is 2 cm ahead
+    # the same box 8 cm ahead: the CoP is 6 cm behind its centre, outside
+    ahead = controller(g1, q0, sway=0.0, center=(0.08, 0.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", papc.ContactWarning)
+        res = ahead.step(q0, np.zeros(g1.nv), 0.0)
+    assert res.cop_inside.tolist() == [False, False]
+    assert res.contacts_in_cone.tolist() == [True, True]
+    # same forces: the centre moves the check, not the force distribution
+    np.testing.assert_array_equal(res.contact_forces, forces)
+    ctrl = controller(g1, q0, size=(0.17, 0.05), center=(0.035, 0.0))
+    ref = ReferenceController.like(ctrl)
+    rng = np.random.default_rng(12)
+    seen = set()
+    for k in range(10):
+        q, v = contact_state(g1, q0, rng, scale=0.05)
+        a = ctrl.step(q, v, k * DT)
+        ref.step(q, v, k * DT)
+        assert (a.cop_inside == ref.cop_inside).all()
+        assert (a.contacts_in_cone == ref.contacts_in_cone).all()
+        seen.update(a.cop_inside.tolist())
+    assert seen == {False, True}  # both sides of the check compared
+    assert "center=(0.035, 0.0)" in repr(ctrl.contacts.contacts[0])
+
+
 def test_results_without_contacts_are_none():
     robot = papc.load_robot("ur5", geometry=False)
     ctrl = papc.Controller(
@@ -231,6 +277,12 @@ def test_bad_contacts_raise(g1):
         papc.Contact(FEET[0], size=0.1)
     with pytest.raises(ParameterError, match="size lx: expected a finite number"):
         papc.Contact(FEET[0], size=(0.0, 0.1))
+    with pytest.raises(ParameterError, match=r"center: expected \(cx, cy\)"):
+        papc.Contact(FEET[0], size=(0.1, 0.1), center=0.1)
+    with pytest.raises(ParameterError, match="center: expected two finite lengths"):
+        papc.Contact(FEET[0], size=(0.1, 0.1), center=(np.nan, 0.0))
+    with pytest.raises(ParameterError, match="center: expected a size with it"):
+        papc.Contact(FEET[0], center=(0.03, 0.0))
     with pytest.raises(ParameterError, match=r"expected papc\.Contact objects"):
         papc.Controller(g1, level, DT, contacts=[FEET[0]])
     with pytest.raises(ParameterError, match="appears in two contacts"):
@@ -267,6 +319,60 @@ def test_g1_sway_scenario_runs_briefly():
     assert np.abs(feet - feet[0]).max() < 1e-3  # [m]
     a, b = log.level_slices[1]  # the CoM follows its sway within 1 mm
     assert np.abs(log.x[:, a:b] - log.periodic_command[:, a:b]).max() < 1e-3
+    # the contacts in the log: forces carry the weight, every check held
+    assert log.contact_frames == FEET and log.contact_kinds == ("6d", "6d")
+    assert log.contact_forces.shape == (len(log), 12)
+    weight = scn.robot.data.mass[0] * 9.81
+    fz = log.contact_forces[:, [2, 8]].sum(axis=1)
+    assert np.abs(fz - weight).max() < 0.05 * weight
+    assert log.contacts_in_cone.all() and log.cop_inside.all()
+    assert log.contacts_in_cone.shape == log.cop_inside.shape == (len(log), 2)
+
+
+def test_floating_log_round_trips_its_contacts(tmp_path):
+    """A floating-base log saves, loads and writes CSV with its contact columns
+    (one name per velocity entry: the free flyer's six); a log without the
+    contact arrays (written before they existed) loads with zero columns."""
+    from papc.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "examples/scenarios/g1_sway.toml"
+    scn = load_scenario(path, duration=0.05, geometry=False)
+    log = scn.run(progress=False)
+    assert len(log.joint_names) == scn.robot.nv == log.v.shape[1]
+    assert log.joint_names[:6] == tuple(f"root_joint[{k}]" for k in range(6))
+    back = papc.Log.load(log.save(tmp_path / "g1.npz"))
+    for name in ("contact_forces", "contacts_in_cone", "cop_inside"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
+    assert back.contact_frames == FEET and back.contact_kinds == ("6d", "6d")
+    heads, data = log.columns()
+    assert f"contact_force[{FEET[0]}] mz [N m]" in heads
+    assert f"cop_inside[{FEET[1]}] [-]" in heads and data.shape[1] == len(heads)
+    assert log.to_csv(tmp_path / "g1.csv").read_text().count("\n") == len(log) + 1
+    # an older file: no contact arrays, no contact metadata
+    import json
+
+    with np.load(tmp_path / "g1.npz") as z:
+        old = {k: z[k] for k in z.files if k not in _CONTACT_KEYS}
+    meta = json.loads(str(old["__meta__"]))
+    for key in ("contact_frames", "contact_kinds"):
+        meta.pop(key)
+    old["__meta__"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "old.npz", **old)
+    past = papc.Log.load(tmp_path / "old.npz")
+    assert past.contact_forces.shape == (len(log), 0) and past.contact_frames == ()
+    assert past.cop_inside.shape == (len(log), 0)
+    # the contact arrays are checked against the metadata
+    bad = dict(old, contact_forces=np.zeros((len(log), 5)))
+    bad["__meta__"] = np.array(
+        json.dumps(dict(meta, contact_frames=list(FEET), contact_kinds=["6d", "6d"]))
+    )
+    bad["contacts_in_cone"] = bad["cop_inside"] = np.ones((len(log), 2), bool)
+    np.savez(tmp_path / "bad.npz", **bad)
+    with pytest.raises(papc.FileFormatError, match=r"contact_forces: expected shape"):
+        papc.Log.load(tmp_path / "bad.npz")
+
+
+_CONTACT_KEYS = ("contact_forces", "contacts_in_cone", "cop_inside")
 
 
 def test_go2_point_contacts():

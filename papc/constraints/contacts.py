@@ -38,8 +38,9 @@ Each tick checks every contact's force against its friction cone
 (``|f_t| <= mu f_n``, ``f_n >= 0``; the normal is a 6-D contact frame's z axis,
 and the world's z axis, a flat floor, for a point contact) and, for a 6-D
 contact, whether the centre of pressure (on the plane through the frame's
-origin normal to its z axis) lies inside the rectangle
-``|p_x| <= lx / 2``, ``|p_y| <= ly / 2`` centred at the frame's origin. The
+origin normal to its z axis) lies inside the foot's rectangle
+``|p_x - c_x| <= lx / 2``, ``|p_y - c_y| <= ly / 2`` (``c`` the foot's centre
+in the frame's x, y; the frame's origin by default). The
 cones are reported, not enforced: a controller whose forces leave them warns
 (:class:`~papc.exceptions.ContactWarning`).
 """
@@ -83,13 +84,18 @@ class Contact:
         kind: ``"6d"`` (a flat foot: position and orientation, a force and a
             moment) or ``"point"`` (position only, a force).
         friction: Friction coefficient mu [-] of the cone ``|f_t| <= mu f_n``.
-        size: Foot size ``(lx, ly)`` [m] along the frame's x and y axes, centred
-            at its origin, for the centre-of-pressure check of a 6-D contact
-            (None: not checked).
+        size: Foot size ``(lx, ly)`` [m] along the frame's x and y axes, for
+            the centre-of-pressure check of a 6-D contact (None: not checked).
+        center: The foot rectangle's centre ``(cx, cy)`` [m] in the frame's x
+            and y (default ``(0, 0)``, the frame's origin). An ankle frame sits
+            behind its sole's centre: G1's sole spans -5 to +12 cm in x about
+            ``left_ankle_roll_link``, i.e. ``size=(0.17, 0.05)``,
+            ``center=(0.035, 0.0)``.
 
     Raises:
         ParameterError: If ``kind`` is unknown, ``friction`` is negative or not
-            finite, or ``size`` is not two positive lengths.
+            finite, ``size`` is not two positive lengths, or ``center`` is not
+            two finite lengths (or is given without ``size``).
     """
 
     def __init__(
@@ -98,6 +104,7 @@ class Contact:
         kind: str = "6d",
         friction: float = 0.7,
         size: Sequence[float] | None = None,
+        center: Sequence[float] | None = None,
     ) -> None:
         if not isinstance(frame, str) or not frame:
             raise ParameterError(
@@ -113,6 +120,12 @@ class Contact:
             friction, f"Contact {frame!r}: friction", allow_zero=True
         )
         self.size = None if size is None else _foot_size(size, frame)
+        if center is not None and self.size is None:
+            raise ParameterError(
+                f"Contact {frame!r}: center: expected a size with it (the foot's "
+                f"rectangle), got center={center!r} and no size"
+            )
+        self.center = (0.0, 0.0) if center is None else _foot_center(center, frame)
 
     @property
     def dim(self) -> int:
@@ -131,7 +144,7 @@ class Contact:
     def __repr__(self) -> str:
         return (
             f"Contact({self.frame!r}, kind={self.kind!r}, friction={self.friction}, "
-            f"size={self.size})"
+            f"size={self.size}, center={self.center})"
         )
 
 
@@ -148,6 +161,24 @@ def _foot_size(size: object, frame: str) -> tuple[float, float]:
     )
 
 
+def _foot_center(center: object, frame: str) -> tuple[float, float]:
+    try:
+        cx, cy = center  # type: ignore[misc]
+        out = (float(cx), float(cy))
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(
+            f"Contact {frame!r}: center: expected (cx, cy) [m], got {center!r}"
+        ) from exc
+    if not all(math.isfinite(c) for c in out) or any(
+        isinstance(c, bool) for c in (cx, cy)
+    ):
+        raise ParameterError(
+            f"Contact {frame!r}: center: expected two finite lengths [m], got "
+            f"{center!r}"
+        )
+    return out
+
+
 class ContactSpec(NamedTuple):
     """The contacts resolved for a controller's tick.
 
@@ -158,6 +189,7 @@ class ContactSpec(NamedTuple):
         kinds: Rows per contact (6 or 3).
         friction: mu per contact.
         size: ``(lx, ly)`` per contact [m] (inf: no CoP check).
+        center: ``(cx, cy)`` per contact [m], the foot rectangle's centre.
     """
 
     contacts: tuple[Contact, ...]
@@ -166,6 +198,7 @@ class ContactSpec(NamedTuple):
     kinds: np.ndarray
     friction: np.ndarray
     size: np.ndarray
+    center: np.ndarray
 
     @property
     def weights(self) -> np.ndarray:
@@ -239,6 +272,7 @@ def resolve_contacts(robot: Robot, contacts: object) -> ContactSpec | None:
         kinds=np.array([c.dim for c in items], dtype=np.int64),
         friction=np.array([c.friction for c in items]),
         size=np.array([c.size if c.size else (inf, inf) for c in items], float),
+        center=np.array([c.center for c in items], float),
     )
 
 
@@ -261,7 +295,7 @@ def contact_torques(
         frames: (nf, 4, 4) their placements.
         meta: int (nc, 3) per contact: rows (6 or 3), frame index in
             ``frames``, first force component.
-        par: (nc, 3) per contact: mu, lx, ly [m].
+        par: (nc, 5) per contact: mu, lx, ly, cx, cy [m].
         weight: (nfc,) the metric's scales ``D`` (:attr:`ContactSpec.weights`).
         Jc: (nfc, n) out: the contacts' Jacobian.
         forces: (nfc,) out: ``f`` [N], [N m] (world-aligned, on the robot).
@@ -348,8 +382,8 @@ def _contact_checks(c, frames, meta, par, forces, cop, flags):  # pragma: no cov
         if fn > 0.0:
             cop[c, 0] = -ml[1] / fn
             cop[c, 1] = ml[0] / fn
-            inside = abs(cop[c, 0]) <= 0.5 * par[c, 1] and (
-                abs(cop[c, 1]) <= 0.5 * par[c, 2]
+            inside = abs(cop[c, 0] - par[c, 3]) <= 0.5 * par[c, 1] and (
+                abs(cop[c, 1] - par[c, 4]) <= 0.5 * par[c, 2]
             )
         else:
             inside = False

@@ -291,7 +291,7 @@ class CompiledTick:
         first = np.concatenate([[0], np.cumsum(c.kinds)[:-1]])
         frames = [self.frame_ids.index(f) for f in c.frame_ids]
         ws.set("contact_meta", np.column_stack([c.kinds, frames, first]))
-        ws.set("contact_par", np.column_stack([c.friction, c.size]))
+        ws.set("contact_par", np.column_stack([c.friction, c.size, c.center]))
         ws.set("contact_weight", c.weights)
         ws.set("contact_flags", 1)
 

@@ -153,7 +153,7 @@ FIELDS: tuple[Field, ...] = (
     # contacts (papc.constraints.contacts), sized 0 without contacts
     Field("has_contacts", (), "i", "1 when contacts hold the floating base"),
     Field("contact_meta", ("ncon", 3), "i", "per contact: rows, frame, first row"),
-    Field("contact_par", ("ncon", 3), "f", "per contact: mu, lx, ly [m]"),
+    Field("contact_par", ("ncon", 5), "f", "per contact: mu, lx, ly, cx, cy [m]"),
     Field("contact_J", ("nfc", "n"), "f", "contacts' world-aligned Jacobian"),
     Field("contact_weight", ("nfc",), "f", "contacts: force metric scales"),
     # robot
