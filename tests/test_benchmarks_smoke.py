@@ -290,5 +290,6 @@ def test_profile_times_the_tick_path_and_restores_it(bench):
     ctrl = made[0]
     assert ctrl._tick._pass.__name__ == "pass_"  # the robot's own, put back
     assert "evaluate_commands" not in vars(ctrl._tick)
-    assert ctrl._tick._call is fused.tick  # the controller's own call, put back
+    # the controller's own call, put back (mapped: the compiled entry itself)
+    assert ctrl._tick._call is assemble._compiled_entry(fused.tick)
     assert ctrl._tick._copy is assemble.copy_inputs
