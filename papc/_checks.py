@@ -178,8 +178,18 @@ def warn_user(message: str, category: type[Warning]) -> None:
 
 
 def is_float_vector(x: object) -> bool:
-    """Whether ``x`` is a 1-D float64 NumPy array (no conversion needed)."""
-    return type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1
+    """Whether ``x`` is a writable, contiguous 1-D float64 NumPy array.
+
+    The compiled tick's type for ``q`` and ``v``: anything else needs a
+    conversion (a read-only or strided array is another numba type).
+    """
+    return (
+        type(x) is np.ndarray
+        and x.dtype == np.float64
+        and x.ndim == 1
+        and x.flags.c_contiguous
+        and x.flags.writeable
+    )
 
 
 def format_bytes(nbytes: float) -> str:

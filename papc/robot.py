@@ -964,7 +964,7 @@ class Robot:
 
     @property
     def tick_memory(self) -> np.ndarray:
-        """The addresses and shapes of what a tick reads, (9, 4) int64.
+        """The addresses and shapes of what a tick reads, (10, 4) int64.
 
         Rows :data:`papc.tick.memory.ROWS`: :attr:`tick_buffers`, then
         :attr:`placements` and :attr:`pinocchio_arrays`; rewritten in place when

@@ -651,6 +651,22 @@ def _log_meta(data: dict[str, np.ndarray], name: str) -> dict[str, Any]:
     return out
 
 
+_ABSENT_DTYPES = {
+    "joint_saturation": np.int8,
+    "level_scale": float,
+    "contact_forces": float,
+    "contacts_in_cone": bool,
+    "cop_inside": bool,
+}
+
+
+def _absent_array(key: str, n: int) -> np.ndarray:
+    """The ``key`` array of an ``n``-sample log without joint bounds or contacts."""
+    if key == "bounds_feasible":
+        return np.ones(n, dtype=bool)
+    return np.zeros((n, 0), dtype=_ABSENT_DTYPES[key])
+
+
 def _check_log_shapes(
     arrays: dict[str, np.ndarray],
     forces: dict[str, np.ndarray],
@@ -1033,14 +1049,15 @@ class Log:
         arrays = {}
         for key in _ARRAYS:
             if key not in data:
-                if key in _BOUND_ARRAYS:  # a log of a controller without limits
-                    continue
-                if key in _CONTACT_ARRAYS and not meta["contact_frames"]:
-                    # a log without contacts, or written before they were logged
-                    kind = float if key == "contact_forces" else bool
-                    arrays[key] = np.zeros((data["t"].shape[0], 0), dtype=kind)
-                    continue
-                raise FileFormatError(f"{name}: expected array {key!r}, missing")
+                later = key in _BOUND_ARRAYS or (
+                    key in _CONTACT_ARRAYS and not meta["contact_frames"]
+                )
+                if not later:
+                    raise FileFormatError(f"{name}: expected array {key!r}, missing")
+                # written before these arrays existed: what a log without joint
+                # bounds or contacts holds
+                arrays[key] = _absent_array(key, data["t"].shape[0])
+                continue
             arrays[key] = data[key]
         names = meta.pop("force_names")
         forces, mags = {}, {}

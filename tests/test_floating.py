@@ -352,7 +352,7 @@ def test_floating_log_round_trips_its_contacts(tmp_path):
     import json
 
     with np.load(tmp_path / "g1.npz") as z:
-        old = {k: z[k] for k in z.files if k not in _CONTACT_KEYS}
+        old = {k: z[k] for k in z.files if k not in _LATER_KEYS}
     meta = json.loads(str(old["__meta__"]))
     for key in ("contact_frames", "contact_kinds"):
         meta.pop(key)
@@ -361,6 +361,8 @@ def test_floating_log_round_trips_its_contacts(tmp_path):
     past = papc.Log.load(tmp_path / "old.npz")
     assert past.contact_forces.shape == (len(log), 0) and past.contact_frames == ()
     assert past.cop_inside.shape == (len(log), 0)
+    assert past.bounds_feasible.shape == (len(log),) and past.bounds_feasible.all()
+    assert past.level_scale.shape == (len(log), 0) and not past.bounded
     # the contact arrays are checked against the metadata
     bad = dict(old, contact_forces=np.zeros((len(log), 5)))
     bad["__meta__"] = np.array(
@@ -372,7 +374,14 @@ def test_floating_log_round_trips_its_contacts(tmp_path):
         papc.Log.load(tmp_path / "bad.npz")
 
 
-_CONTACT_KEYS = ("contact_forces", "contacts_in_cone", "cop_inside")
+_LATER_KEYS = (  # arrays a log written before them lacks
+    "contact_forces",
+    "contacts_in_cone",
+    "cop_inside",
+    "joint_saturation",
+    "level_scale",
+    "bounds_feasible",
+)
 
 
 def test_go2_point_contacts():

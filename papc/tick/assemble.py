@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .._checks import check_budget
+from .._checks import check_budget, is_float_vector
 from .._jit import compile_notice
 from ..commands import Command, Constant
 from ..constraints.joint_limits import INTEGRATOR_COEFFICIENT
@@ -400,7 +400,7 @@ class CompiledTick:
             code = self._tick(q, v, t, commands)
         except (TypeError, ValueError):
             q2, v2 = self.robot.check_state(q, v)  # raises the precise error
-            if type(t) is float and _is_float_vector(q) and _is_float_vector(v):
+            if type(t) is float and is_float_vector(q) and is_float_vector(v):
                 raise  # the inputs were not the cause
             # the compiled tick's one signature: own, writable, contiguous float64
             q2, v2 = np.array(q2, dtype=np.float64), np.array(v2, dtype=np.float64)
@@ -480,14 +480,13 @@ class CompiledTick:
             TypeError: If ``q``, ``v`` are not contiguous float64 vectors or
                 ``t`` is not a float.
         """
-        if type(t) is not float or not (_is_float_vector(q) and _is_float_vector(v)):
+        if type(t) is not float or not (is_float_vector(q) and is_float_vector(v)):
             raise TypeError("the compiled tick takes float64 vectors and a float time")
-        code = fused.tick(stages, t, floats, ints, memory, q, v)
-        fused.tick.disable_compile()
         # mapped: every call gets the robot's own buffers (copy_inputs checked
         # the user's), so the tick may skip numba's dispatch
-        self._call = _compiled_entry(fused.tick) if self._mapped else fused.tick
-        return code
+        return self._once(
+            "_call", fused.tick, self._mapped, stages, t, floats, ints, memory, q, v
+        )
 
     def _first_copy(
         self, ints: np.ndarray, memory: np.ndarray, q: np.ndarray, v: np.ndarray
@@ -499,12 +498,9 @@ class CompiledTick:
         Raises:
             TypeError: If ``q``, ``v`` are not contiguous float64 vectors.
         """
-        if not (_is_float_vector(q) and _is_float_vector(v)):
+        if not (is_float_vector(q) and is_float_vector(v)):
             raise TypeError("the input copy takes float64 vectors")
-        ok = copy_inputs(ints, memory, q, v)
-        copy_inputs.disable_compile()
-        self._copy = copy_inputs
-        return ok
+        return self._once("_copy", copy_inputs, False, ints, memory, q, v)
 
     def _first_finish(
         self, floats: np.ndarray, ints: np.ndarray, memory: np.ndarray
@@ -514,10 +510,20 @@ class CompiledTick:
         Its arguments are the tick's own arrays, always of one type, so after
         the first call ``_finish`` is the compiled entry itself (no dispatch).
         """
-        code = fused.finish_torque(floats, ints, memory)
-        fused.finish_torque.disable_compile()
-        self._finish = _compiled_entry(fused.finish_torque)
-        return code
+        return self._once("_finish", fused.finish_torque, True, floats, ints, memory)
+
+    def _once(self, slot: str, kernel: Any, own: bool, *args: Any) -> Any:
+        """Call ``kernel`` a first time, then make it the ``slot`` attribute.
+
+        The call compiles ``kernel`` (or loads it from the cache); numba may not
+        compile another specialization of it after that. ``own``: every later
+        call passes only papc's own arrays, so the slot takes the compiled
+        entry itself (:func:`_compiled_entry`), else the dispatcher.
+        """
+        result = kernel(*args)
+        kernel.disable_compile()
+        setattr(self, slot, _compiled_entry(kernel) if own else kernel)
+        return result
 
     def _frames_one_by_one(self) -> None:
         """Write the tasks' frame placements from Python (no block view)."""
@@ -555,20 +561,6 @@ def _compiled_entry(kernel: Any) -> Callable[..., Any]:
         return kernel
     entry = getattr(kernel.overloads.get(signatures[0]), "entry_point", None)
     return entry if callable(entry) else kernel
-
-
-def _is_float_vector(x: object) -> bool:
-    """Whether ``x`` has the compiled tick's type (a writable float64 vector).
-
-    Contiguous and writable: a read-only array is another numba type.
-    """
-    return (
-        type(x) is np.ndarray
-        and x.dtype == np.float64
-        and x.ndim == 1
-        and x.flags.c_contiguous
-        and x.flags.writeable
-    )
 
 
 def _rows(spec: TickSpec, level: int) -> int:

@@ -51,7 +51,7 @@ from ..constraints.sns import STATUS_ACTIVE, STATUS_INFEASIBLE, sns_stage
 from ..tasks import _compiled
 from . import impedance, law, memory
 from .commands import hold_commands, sinusoid_terms
-from .inputs import finish_dynamics, robot_split, take_inputs
+from .inputs import apply_map, finish_dynamics, robot_split, take_inputs
 from .project import integrate_zbar, project_levels
 from .separation import separate
 from .workspace import F, cube, imat, iscalar, ivec, mat, scalar, set_iscalar, vec
@@ -297,7 +297,7 @@ def control_law(t, floats, ints, q, v, M, h, S):  # pragma: no cover - compiled
         )
         if not iscalar(ints, F.uses_mass):
             mapped = iscalar(ints, F.mapped) != 0
-            law.to_model(qdd, S, mapped, vec(floats, ints, F.qdd_model))
+            apply_map(S, qdd, vec(floats, ints, F.qdd_model), mapped, False)
             return result | TORQUE_PENDING
         law.torques(M, qdd, h, vec(floats, ints, F.tau_raw))
     return result | torque_stage(floats, ints)
@@ -319,21 +319,16 @@ def finish_torque(floats, ints, memory_table):  # pragma: no cover - compiled
     ``tau_raw`` is ``data.tau`` (``S^T data.tau`` when the robot has an actuator
     map); returns :func:`torque_stage`'s result bits.
     """
-    tau_model = memory.arrays(memory_table)[9]
-    raw = vec(floats, ints, F.tau_raw)
-    if iscalar(ints, F.mapped):
-        n = mat(floats, ints, F.J).shape[1]
-        S = robot_split(
-            memory.arrays(memory_table)[0],
-            iscalar(ints, F.nq),
-            n,
-            iscalar(ints, F.mq),
-            iscalar(ints, F.mv),
-        )[6]
-        law.from_model(tau_model, S, raw)
-    else:
-        for j in range(raw.shape[0]):
-            raw[j] = tau_model[j]
+    table = memory.arrays(memory_table)
+    S = robot_split(
+        table[0],
+        iscalar(ints, F.nq),
+        iscalar(ints, F.nv),
+        iscalar(ints, F.mq),
+        iscalar(ints, F.mv),
+    )[6]
+    mapped = iscalar(ints, F.mapped) != 0
+    apply_map(S, table[9], vec(floats, ints, F.tau_raw), mapped, True)
     return torque_stage(floats, ints)
 
 
@@ -469,7 +464,7 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
     q, v, qm, vm, M, h, S = robot_split(
         robot_buf, iscalar(ints, F.nq), n, iscalar(ints, F.mq), iscalar(ints, F.mv)
     )
-    if not take_inputs(q_in, v_in, q, v, qm, vm, iscalar(ints, F.mapped) != 0):
+    if not take_inputs(q_in, v_in, q, v, qm, vm, S, iscalar(ints, F.mapped) != 0):
         return BAD_INPUT
     if stages & TASKS:
         task_rows(

@@ -17,6 +17,7 @@ from . import memory
 from .workspace import F, iscalar
 
 __all__ = [
+    "apply_map",
     "copy_inputs",
     "finish_dynamics",
     "robot_buffer_size",
@@ -75,9 +76,9 @@ def copy_inputs(ints, memory_table, q_in, v_in):  # pragma: no cover - compiled
     """Check ``(q, v)``, copy them into the robot's buffers, map them to the model's.
 
     For a robot with an actuator map, before the Pinocchio pass: ``qm = S q``,
-    ``vm = S v``. Returns False if ``q_in`` or ``v_in`` has the wrong length
-    (nothing read past its end) or holds NaN or infinity; the robot's state is
-    then left as it was.
+    ``vm = S v`` (:func:`take_inputs`). Returns False if ``q_in`` or ``v_in``
+    has the wrong length (nothing read past its end) or holds NaN or infinity;
+    the robot's state is then left as it was.
 
     Args:
         ints: The workspace's int array (sizes ``nq``, ``nv``, ``mq``, ``mv``).
@@ -85,35 +86,24 @@ def copy_inputs(ints, memory_table, q_in, v_in):  # pragma: no cover - compiled
         q_in: Configuration (control coordinates).
         v_in: Velocity.
     """
-    robot_buf = memory.arrays(memory_table)[0]
     q, v, qm, vm, _, _, S = robot_split(
-        robot_buf,
+        memory.arrays(memory_table)[0],
         iscalar(ints, F.nq),
         iscalar(ints, F.nv),
         iscalar(ints, F.mq),
         iscalar(ints, F.mv),
     )
-    if not take_inputs(q_in, v_in, q, v, qm, vm, True):
-        return False
-    for r in range(qm.shape[0]):
-        sq = 0.0
-        sv = 0.0
-        for c in range(q.shape[0]):
-            sq += S[r, c] * q[c]
-            sv += S[r, c] * v[c]
-        qm[r] = sq
-        vm[r] = sv
-    return True
+    return take_inputs(q_in, v_in, q, v, qm, vm, S, True)
 
 
 @jit
-def take_inputs(q_in, v_in, q, v, qm, vm, mapped):  # pragma: no cover - compiled
-    """Check ``(q_in, v_in)`` and copy them into the robot's ``q``, ``v``.
+def take_inputs(q_in, v_in, q, v, qm, vm, S, mapped):  # pragma: no cover - compiled
+    """Check ``(q_in, v_in)``, copy them into the robot's ``q``, ``v`` and map them.
 
-    The compiled tick's first step; ``qm``, ``vm`` (the model's coordinates) get
-    the same values unless ``mapped`` (then :func:`copy_inputs` wrote them
-    before the Pinocchio pass, and ``q_in``, ``v_in`` are the robot's own
-    buffers). Returns False, with nothing written, if a length is wrong or a
+    The compiled tick's first step (and :func:`copy_inputs`'): ``qm``, ``vm``
+    (the model's coordinates) become ``S q``, ``S v``, or copies unless
+    ``mapped`` (:func:`apply_map`). ``q_in``, ``v_in`` may be ``q``, ``v``
+    themselves. Returns False, with nothing written, if a length is wrong or a
     value is NaN or infinite.
     """
     nq = q.shape[0]
@@ -131,12 +121,31 @@ def take_inputs(q_in, v_in, q, v, qm, vm, mapped):  # pragma: no cover - compile
         q[j] = q_in[j]
     for j in range(nv):
         v[j] = v_in[j]
-    if not mapped:
-        for j in range(nq):
-            qm[j] = q_in[j]
-        for j in range(nv):
-            vm[j] = v_in[j]
+    apply_map(S, q, qm, mapped, False)
+    apply_map(S, v, vm, mapped, False)
     return True
+
+
+@jit
+def apply_map(S, x, out, mapped, transpose):  # pragma: no cover - compiled
+    """The actuator map ``S`` (mv, nv) applied to a vector, into ``out``.
+
+    ``out = S x`` (control to model coordinates: positions, velocities,
+    accelerations) or, with ``transpose``, ``out = S^T x`` (model torques to
+    control torques); ``out = x`` when not ``mapped``. ``out`` must not be ``x``.
+    """
+    if not mapped:
+        for j in range(out.shape[0]):
+            out[j] = x[j]
+        return
+    for j in range(out.shape[0]):
+        out[j] = 0.0
+    for r in range(S.shape[0]):
+        for c in range(S.shape[1]):
+            if transpose:
+                out[c] += S[r, c] * x[r]
+            else:
+                out[r] += S[r, c] * x[c]
 
 
 @jit

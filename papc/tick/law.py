@@ -8,12 +8,10 @@ from __future__ import annotations
 from .._jit import jit
 
 __all__ = [
-    "from_model",
     "joint_accelerations",
     "null_acceleration",
     "pd_law",
     "saturate",
-    "to_model",
     "torques",
 ]
 
@@ -112,30 +110,6 @@ def torques(M, qdd, h, tau):  # pragma: no cover - compiled
         for c in range(n):
             s += M[r, c] * qdd[c]
         tau[r] = s
-
-
-@jit
-def to_model(qdd, S, mapped, out):  # pragma: no cover - compiled
-    """``out = S qdd`` (the model's coordinates), or a copy when not ``mapped``."""
-    if not mapped:
-        for j in range(out.shape[0]):
-            out[j] = qdd[j]
-        return
-    for r in range(S.shape[0]):
-        s = 0.0
-        for c in range(S.shape[1]):
-            s += S[r, c] * qdd[c]
-        out[r] = s
-
-
-@jit
-def from_model(tau_model, S, out):  # pragma: no cover - compiled
-    """``out = S^T tau_model``: model torques to the control coordinates."""
-    for c in range(S.shape[1]):
-        s = 0.0
-        for r in range(S.shape[0]):
-            s += S[r, c] * tau_model[r]
-        out[c] = s
 
 
 @jit
