@@ -279,7 +279,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ._io import RunFolder
+    from ._io import RunFolder, write_text
     from .scenario import load_scenario
 
     # meshes only when something will draw the robot (they take a while to load)
@@ -297,12 +297,64 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # the folder is staged before simulating: an unwritable one fails now
     with folder as run:
         log = scn.run(progress=_progress(args))
+        lines = log_summary(log) + _contact_lines(log)
+        if args.conventional:
+            lines += _conventional_lines(scn, log, args)
         names = _write_run(run, scn, log, args)
-    _say(args, *log_summary(log))
+        write_text(run.path("summary.txt"), "\n".join(lines) + "\n")
+        names.append("summary.txt")
+    _say(args, *lines)
     _say(args, "wrote:", *(f"  {folder.final / n}" for n in names))
     if args.live:
         _live(scn.robot, log, args, _push_frames(scn))
     return 0
+
+
+def _contact_lines(log: Any) -> list[str]:
+    """A floating-base run's lines (:mod:`papc.floating`); none without contacts."""
+    if not getattr(log, "contact_frames", ()) or len(log) == 0:
+        return []
+    from .floating import contact_summary, summary_lines
+
+    return summary_lines(contact_summary(log))
+
+
+def _conventional_lines(scn: Any, log: Any, args: argparse.Namespace) -> list[str]:
+    """The same scenario with its separated levels conventional, run and summed up.
+
+    With contacts, also the yield per newton of both methods and their ratio.
+    """
+    from .scenario import conventional_data, scenario_from_dict
+
+    if not any(log.separated):
+        return ["conventional: the scenario has no separated level to compare"]
+    _say(args, "running the conventional method (separated levels unseparated) ...")
+    conv = scenario_from_dict(
+        conventional_data(scn.data),
+        source=f"{scn.name} (conventional)",
+        base_dir=scn.source.parent if scn.source is not None else None,
+        duration=args.duration,
+        geometry=False,
+        engine=args.engine,
+        default_name=scn.name,
+    )
+    other = conv.run(progress=_progress(args))
+    lines = ["conventional method (periodic gains on the whole coordinate):"]
+    lines += [f"  {line}" for line in log_summary(other)]
+    if log.contact_frames and len(log) and len(other):
+        from .floating import contact_summary, summary_lines
+
+        mine = contact_summary(log)
+        theirs = contact_summary(other, level=mine.level, since=mine.since)
+        lines += [f"  {line}" for line in summary_lines(theirs)]
+        if np.isfinite(mine.per_newton) and np.isfinite(theirs.per_newton):
+            ratio = mine.per_newton / theirs.per_newton
+            lines.append(
+                f"yield per newton, proposed / conventional: {ratio:.2f}x "
+                f"({mine.per_newton * 1e3:.3f} against "
+                f"{theirs.per_newton * 1e3:.3f} mm/N)"
+            )
+    return lines
 
 
 def _push_frames(scn: Any) -> dict[str, str]:
@@ -1062,6 +1114,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", action="store_true", help="also write log.csv")
     p.add_argument(
         "--no-figures", action="store_true", help="do not write tracking.png"
+    )
+    p.add_argument(
+        "--conventional",
+        action="store_true",
+        help="also run the conventional method (each separated level's periodic "
+        "gains on its whole coordinate) and compare: its summary, and with "
+        "contacts the yield per newton of both",
     )
     p.add_argument(
         "--live",

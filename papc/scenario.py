@@ -22,6 +22,7 @@ Example:
 
 from __future__ import annotations
 
+import copy
 import difflib
 import importlib.resources
 import math
@@ -56,6 +57,7 @@ __all__ = [
     "OutputOptions",
     "Scenario",
     "bundled_scenarios",
+    "conventional_data",
     "load_scenario",
     "scenario_from_dict",
     "scenario_path",
@@ -416,6 +418,32 @@ def load_scenario(
         default_name=resolved.stem,
         source_path=resolved.resolve(),
     )
+
+
+def conventional_data(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario's data with every separated level made conventional.
+
+    The paper's comparison: a separated level's periodic gains act on its whole
+    coordinate (``gains = periodic``) and its periodic command is its command
+    (``command = periodic_command``, "hold" when it had none); its aperiodic
+    gains, PASF, aperiodic command and event threshold are dropped. Everything
+    else is kept, so the two runs differ only there.
+
+    Args:
+        data: A scenario's parsed TOML (:attr:`Scenario.data`).
+
+    Returns:
+        A new dictionary (``data`` is not changed).
+    """
+    out = copy.deepcopy(dict(data))
+    for level in out.get("levels", []) or []:
+        if not isinstance(level, dict) or "periodic" not in level:
+            continue
+        level["gains"] = level.pop("periodic")
+        level["command"] = level.pop("periodic_command", HOLD)
+        for key in _SEPARATED_KEYS:
+            level.pop(key, None)
+    return out
 
 
 def scenario_from_dict(

@@ -145,7 +145,8 @@ def test_run_writes_log_figure_and_csv(tmp_path, capsys):
     cap = capsys.readouterr()
     assert cap.out == "" and cap.err == ""
     names = {p.name for p in out.iterdir()} - {".papc-run"}
-    assert names == {"log.npz", "log.csv", "tracking.png", "scenario.toml"}
+    want = {"log.npz", "log.csv", "tracking.png", "scenario.toml", "summary.txt"}
+    assert names == want
     log = Log.load(out / "log.npz")
     assert len(log) == 20  # 0.2 s at dt = 1 ms, every 10th step
     assert log.t[0] == -8.0 and math.isclose(log.t[-1], -8.0 + 0.19)
@@ -168,7 +169,9 @@ def test_run_prints_a_summary(tmp_path, capsys):
     assert "10 samples, t = 0 .. 0.045 s" in text
     assert "level 1 'tip' (conventional): final error" in text
     assert f"wrote:\n  {out / 'scenario.toml'}\n  {out / 'log.npz'}" in text
-    assert {p.name for p in out.iterdir()} == {".papc-run", "scenario.toml", "log.npz"}
+    names = {p.name for p in out.iterdir()}
+    assert names == {".papc-run", "scenario.toml", "log.npz", "summary.txt"}
+    assert (out / "summary.txt").read_text().splitlines()[0] in text
     # the printed final error is the log's |command - x| (held still: tiny)
     log = Log.load(out / "log.npz")
     err = np.linalg.norm(log.periodic_command[-1] - log.x[-1])
@@ -187,6 +190,7 @@ def test_run_default_output_folder(tmp_path, monkeypatch, capsys):
         "scenario.toml",
         "log.npz",
         "log.csv",
+        "summary.txt",
     }
 
 

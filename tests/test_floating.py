@@ -457,3 +457,92 @@ def test_one_point_contact_is_least_squares(g1):
     assert np.abs(a.tau - b.tau).max() <= 1e-9 * scale
     assert np.abs(a.contact_forces - ref.contact_forces).max() <= 1e-9 * scale
     assert np.abs(a.tau[:6]).max() > 1.0  # the base rows cannot all vanish
+
+
+def _short_g1_sway(tmp_path: Path) -> Path:
+    """g1_sway from t = 0 to 0.6 s with its 15 N push at 0.2-0.5 s, no figure."""
+    text = (ROOT / "examples/scenarios/g1_sway.toml").read_text(encoding="utf-8")
+    for old, new in (
+        ("t0 = -4.0 ", "t0 = 0.0 "),
+        ("t1 = 20.0", "t1 = 0.6"),
+        ("start = 8.0", "start = 0.2"),
+        ("stop = 9.0", "stop = 0.5"),
+        ("figures = true", "figures = false"),
+    ):
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "g1_short.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_papc_run_summarizes_a_floating_run(tmp_path, capsys):
+    """papc run prints and writes the floating-base summary; --conventional runs
+    the unseparated method too and gives both yields per newton."""
+    from papc import cli
+    from papc.floating import contact_summary, summary_lines
+
+    out = tmp_path / "out"
+    argv = ["run", str(_short_g1_sway(tmp_path)), "--out", str(out), "--conventional"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", papc.GainWarning)
+        assert cli.main(argv) == 0
+    printed = capsys.readouterr().out
+    written = (out / "summary.txt").read_text(encoding="utf-8")
+    for line in written.splitlines():
+        assert line in printed
+    assert "fell: no" in written
+    assert "conventional method (periodic gains on the whole coordinate):" in written
+    ratio = [ln for ln in written.splitlines() if ln.startswith("yield per newton")]
+    assert len(ratio) == 1 and "mm/N" in ratio[0]
+    log = papc.Log.load(out / "log.npz")
+    s = contact_summary(log)
+    assert not s.fell and s.samples == len(log) == 60
+    assert s.slip < 1e-3 and s.outside_cone == s.outside_foot == 0
+    assert s.push == "push" and s.level == 1 and s.since == log.t[0]
+    assert abs(s.push_window[0] - 0.2) <= 0.011 and abs(s.push_window[1] - 0.5) <= 0.011
+    assert s.displacement > 0 and s.per_newton == pytest.approx(s.displacement / 15)
+    assert np.isfinite(s.periodic_rms_before) and np.isfinite(s.periodic_rms_after)
+    for line in summary_lines(s):
+        assert line in written
+
+
+def test_contact_summary_refuses_a_log_without_contacts_or_a_bad_level(tmp_path):
+    from papc.floating import contact_summary
+
+    robot = papc.load_robot("ur5", geometry=False)
+    ctrl = papc.Controller(
+        robot, [papc.Level(papc.FramePosition("tool0"), gains=papc.Gains(1, 1))], DT
+    )
+    log = papc.Simulator(robot, ctrl).run(robot.neutral(), np.zeros(6), 0.0, 0.01)
+    with pytest.raises(ParameterError, match="expected a log of a controller with"):
+        contact_summary(log)
+    from papc.scenario import load_scenario
+
+    scn = load_scenario(
+        ROOT / "examples/scenarios/g1_sway.toml", duration=0.02, geometry=False
+    )
+    g1_log = scn.run(progress=False)
+    with pytest.raises(ParameterError, match=r"level: expected an index in \[0, 3\)"):
+        contact_summary(g1_log, level=3)
+    assert contact_summary(g1_log).push is None  # the push comes at 8 s
+
+
+def test_conventional_data_unseparates_every_separated_level():
+    import tomllib
+
+    from papc.scenario import conventional_data
+
+    data = tomllib.loads(
+        (ROOT / "examples/scenarios/g1_sway.toml").read_text(encoding="utf-8")
+    )
+    conv = conventional_data(data)
+    level = conv["levels"][0]
+    assert level["gains"] == data["levels"][0]["periodic"]
+    assert level["command"] == data["levels"][0]["periodic_command"]
+    for key in ("periodic", "aperiodic", "pasf", "aperiodic_command"):
+        assert key not in level and key in data["levels"][0]  # data unchanged
+    assert conv["levels"][1] == data["levels"][1]  # conventional already

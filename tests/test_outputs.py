@@ -234,7 +234,8 @@ def test_overwrite_replaces_the_folder_as_a_whole(tmp_path, capsys):
     argv = ["run", str(path), "--quiet", "--out", str(out), "--overwrite"]
     assert cli.main([*argv, "--no-figures"]) == 0
     # the new run only: no CSV, figure or notes of the earlier one
-    assert {p.name for p in out.iterdir()} == {".papc-run", "scenario.toml", "log.npz"}
+    names = {p.name for p in out.iterdir()}
+    assert names == {".papc-run", "scenario.toml", "log.npz", "summary.txt"}
     assert {p.name for p in tmp_path.iterdir()} == {"held.toml", "out"}
 
 
