@@ -107,7 +107,11 @@ def contact_summary(
     before, after, disp = np.nan, np.nan, np.nan
     if level is None:
         level = next((i for i, s in enumerate(log.separated) if s), None)
-    elif not 0 <= level < len(log.level_slices) or isinstance(level, bool):
+    elif (
+        isinstance(level, bool)
+        or not isinstance(level, (int, np.integer))
+        or not 0 <= level < len(log.level_slices)
+    ):
         raise ParameterError(
             f"contact_summary: level: expected an index in "
             f"[0, {len(log.level_slices)}), got {level!r}"
@@ -215,7 +219,7 @@ def summary_lines(s: ContactSummary) -> list[str]:
         f"contacts: a force outside its cone in {s.outside_cone} of {s.samples} "
         f"samples, a centre of pressure outside its foot in {s.outside_foot}",
     ]
-    if s.push is None:
+    if s.push is None or s.level is None:
         return lines
     a, b = s.push_window
     lines.append(

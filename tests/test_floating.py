@@ -528,6 +528,8 @@ def test_contact_summary_refuses_a_log_without_contacts_or_a_bad_level(tmp_path)
     g1_log = scn.run(progress=False)
     with pytest.raises(ParameterError, match=r"level: expected an index in \[0, 3\)"):
         contact_summary(g1_log, level=3)
+    with pytest.raises(ParameterError, match="level: expected an index"):
+        contact_summary(g1_log, level="1")
     assert contact_summary(g1_log).push is None  # the push comes at 8 s
 
 
