@@ -11,8 +11,10 @@ load from another process hits every configuration alike):
 * the full control tick ``Controller.compute`` (the hot path: no input checks,
   no result object; ``Controller.step``, which adds both, is timed too, and the
   ratio step / compute) along a smooth moving trajectory (q, v, t precomputed)
-  for the testbed (``papc.experiment.build("proposed")``), the Panda (3 levels)
-  and the G1 humanoid on a fixed pelvis (4 levels + posture). The JSON key
+  for the testbed (``papc.experiment.build("proposed")``), the Panda (3 levels),
+  the G1 humanoid on a fixed pelvis (4 levels + posture) and the free-floating
+  G1 on both feet (``"floating"``: two 6-D contacts, 3 levels + posture, issue
+  13; its floor has the contact frames' Jacobians too). The JSON key
   ``"numba"`` is the product's compiled tick (:mod:`papc.tick`, the only one);
   ``"numpy"`` is the plain NumPy oracle of the tests
   (``tests/reference_controller.ReferenceController``, same levels), so that
@@ -62,6 +64,7 @@ import resource
 import sys
 import time
 import tracemalloc
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -78,6 +81,7 @@ from reference_controller import ReferenceController  # noqa: E402
 
 import papc  # noqa: E402
 from papc.commands import Sinusoid  # noqa: E402
+from papc.constraints import Contact  # noqa: E402
 from papc.controller import Controller, Gains, Level, Posture  # noqa: E402
 from papc.tasks import (  # noqa: E402
     CenterOfMass,
@@ -90,6 +94,7 @@ from papc.tick.project import SVD  # noqa: E402
 
 SCHEMA = 1
 DT = 1e-4
+FLOATING_DT = 1e-3  # the floating G1 runs at g1_sway's step
 #: JSON keys of the timed controllers (kept from the two-backend days): the
 #: product's compiled tick and the tests' NumPy oracle
 BACKENDS = ("numba", "numpy")
@@ -103,6 +108,12 @@ ROBOTS = (
     ("testbed", "testbed (dual_xyz, 2 levels, L=30000)", (12.0, None), 2.5),
     ("panda", "Panda (3 levels, L=20000)", (15.0, 9.0), 2.5),
     ("large", "G1 29 DOF (4 levels, L=20000)", (40.0, None), None),
+    (
+        "floating",
+        "G1 floating base, 2 feet in contact (3 levels + posture, L=2000)",
+        (None, None),
+        2.5,
+    ),
     (
         "anchor",
         "Panda 9 DOF, hand pose + posture (TSID's workload)",
@@ -182,7 +193,7 @@ def smooth_trajectory(robot, q0: np.ndarray, count: int, t_start: float, dt: flo
     V = amp * w * np.cos(arg)
     if robot.nq == robot.nv:
         Q = q0 + dq
-    else:  # pragma: no cover - no such robot in the suite
+    else:  # a floating base: the free flyer's quaternion stays unit
         Q = np.array([robot.integrate(q0, d) for d in dq])
     return (
         [np.ascontiguousarray(r) for r in Q],
@@ -401,6 +412,80 @@ def build_large(kind: str = "numba", robot=None, limits=None):
     return ctrl, q0
 
 
+#: q0 of examples/scenarios/g1_sway.toml: knees bent, soles on the floor z = 0
+FLOATING_Q0 = np.array(
+    [0.0, 0.0, 0.763431, 0.0, 0.0, 0.0, 1.0]
+    + [-0.3, 0.0, 0.0, 0.6, -0.3, 0.0] * 2
+    + [0.0, 0.0, 0.0]
+    + [0.0, 0.0, 0.0, 0.9, 0.0, 0.0, 0.0] * 2
+)
+FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+
+
+def build_floating(kind: str = "numba", robot=None, limits=None):
+    """Free-floating G1 on both feet (issue 13): 2 contacts, 3 levels, posture.
+
+    Contacts: both soles, 6-D (``size`` 0.17 x 0.05 m, ``center`` 3.5 cm ahead
+    of the ankle, mu 0.7) as in ``g1_sway``. L1 centre of mass (3-D,
+    separated: a 2 cm lateral sway of period 2 s tracked by ``Gains(400, 40)``,
+    the aperiodic part ``Gains(25, 10)``, rho 0.1), L2 pelvis orientation
+    (held), L3 left hand position (held), posture in the null space. The PASF
+    delay line is 2000 samples (period 2 s at dt = 1 ms, the scenario's step).
+    ``limits`` is the controller's (None: the paper's law).
+    """
+    robot = robot or papc.load_robot("g1", floating_base=True, geometry=False)
+    q0 = FLOATING_Q0.copy()
+    robot.update(q0, np.zeros(robot.nv))
+    com = CenterOfMass(name="com")
+    com.bind(robot)
+    c0 = robot.com().copy()
+    hand = FramePosition("left_rubber_hand", name="left hand")
+    hand.bind(robot)
+    levels = [
+        Level(
+            com,
+            periodic=Gains(400.0, 40.0),
+            aperiodic=Gains(25.0, 10.0),
+            period=2.0,
+            rho=0.1,
+            periodic_command=Sinusoid(
+                [0.0, 0.02, 0.0], period=2.0, phase=-0.5 * math.pi, offset=c0
+            ),
+            aperiodic_command=[0.0, 0.0, 0.0],
+            name="L1 com",
+        ),
+        Level(
+            FrameOrientation("pelvis", name="pelvis"),
+            gains=Gains(100.0, 20.0),
+            command="hold",
+            name="L2 pelvis orientation",
+        ),
+        Level(
+            hand,
+            gains=Gains(100.0, 20.0),
+            command=hand.value().copy(),
+            name="L3 left hand position",
+        ),
+    ]
+    contacts = [
+        Contact(f, kind="6d", friction=0.7, size=(0.17, 0.05), center=(0.035, 0.0))
+        for f in FEET
+    ]
+    with warnings.catch_warnings():  # the sway's echo warning (rho 0.1)
+        warnings.simplefilter("ignore", papc.GainWarning)
+        ctrl = make_controller(
+            kind,
+            robot,
+            levels,
+            FLOATING_DT,
+            null_space=Posture(25.0, 10.0),
+            limits=limits,
+            contacts=contacts,
+            separation_start=0.0,
+        )
+    return ctrl, q0
+
+
 def task_frames(ctrl) -> tuple[tuple[int, ...], bool]:
     """Unique frame ids the tasks read, and whether a CoM task is present."""
     fids: list[int] = []
@@ -529,8 +614,15 @@ def _build(key: str, kind: str, robots: dict, limits=None) -> tuple:
                 "panda", locked_joints=PANDA_FINGERS, geometry=False
             ),
             "anchor": lambda: papc.load_robot("panda", geometry=False),
+            "floating": lambda: papc.load_robot(
+                "g1", floating_base=True, geometry=False
+            ),
         }.get(key, lambda: papc.load_robot("g1", geometry=False))()
-    build = {"panda": build_panda, "anchor": build_anchor}.get(key, build_large)
+    build = {
+        "panda": build_panda,
+        "anchor": build_anchor,
+        "floating": build_floating,
+    }.get(key, build_large)
     ctrl, q0 = build(kind, robots[key], limits=limits)
     return ctrl, q0, 0.0, {}
 

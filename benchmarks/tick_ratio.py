@@ -49,6 +49,7 @@ def _build(run, robot: str):
         "testbed": run.build_testbed,
         "panda": run.build_panda,
         "large": run.build_large,
+        "floating": run.build_floating,
     }[robot]
     try:
         built = make("numba")
@@ -98,7 +99,7 @@ def measure(robot: str) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """Measure, print one line, write ``--json`` (temporary name, then rename)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", choices=("testbed", "panda", "large"))
+    parser.add_argument("--robot", choices=("testbed", "panda", "large", "floating"))
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     args = parser.parse_args(argv)
     res = measure(args.robot or "testbed")

@@ -143,6 +143,8 @@ def project_and_integrate(
     # eq. (31): exact increments, trapezoidal coupling C = J Gamma^+ (the exact
     # pseudo-inverses: with damping, Gp differs from them)
     C = J @ Gp0
+    for i in range(k):  # only the blocks below the diagonal are read (and kept)
+        C[offs[i] : offs[i + 1], offs[i] :] = 0.0
     if not started:
         zbar[:] = X
     else:

@@ -24,7 +24,7 @@ from papc.exceptions import RankLossWarning
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "benchmarks" / "run.py"
-ROBOT_KEYS = ("testbed", "panda", "large")
+ROBOT_KEYS = ("testbed", "panda", "large", "floating")
 STAT_KEYS = ("median_us", "p10_us", "p90_us", "best_round_median_us", "samples")
 
 
@@ -69,6 +69,7 @@ def test_prints_the_table(quick_run):
         "testbed Pinocchio floor",
         "panda tick, numba",
         "large tick, numba",
+        "floating tick, numba",
         "panda tick, numba, limits=True",
         "large tick, numba, limits=True",
         "limits on / off:",

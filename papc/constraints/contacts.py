@@ -312,16 +312,24 @@ def contact_torques(
         for r in range(rows):
             for j in range(n):
                 Jc[o + r, j] = frame_J[fi, r, j]
-    A = np.empty((6, Jc.shape[0]))
-    for r in range(Jc.shape[0]):
-        for j in range(6):
-            A[j, r] = Jc[r, j] * weight[r]
-    g = _min_norm(A, tau[:6])
-    if g is None:  # fewer than 6 independent rows (e.g. one point contact)
-        g = np.linalg.lstsq(A, tau[:6], rcond=1e-12)[0]
-    f = g * weight
-    forces[:] = f
-    tau -= Jc.T @ f
+    nfc = Jc.shape[0]
+    y = _min_norm(Jc, weight, tau)
+    if y is None:  # fewer than 6 independent rows (e.g. one point contact)
+        A = np.empty((6, nfc))
+        for r in range(nfc):
+            for j in range(6):
+                A[j, r] = Jc[r, j] * weight[r]
+        forces[:] = np.linalg.lstsq(A, tau[:6], rcond=1e-12)[0] * weight
+    else:  # f = D A^T y, A = (Jc D)[:, :6]^T
+        for r in range(nfc):
+            s = 0.0
+            for i in range(6):
+                s += Jc[r, i] * y[i]
+            forces[r] = weight[r] * weight[r] * s
+    for r in range(nfc):  # tau -= Jc^T f
+        f = forces[r]
+        for j in range(n):
+            tau[j] -= Jc[r, j] * f
     bad = False
     for c in range(meta.shape[0]):
         inside = _contact_checks(c, frames, meta, par, forces, cop, flags)
@@ -330,14 +338,26 @@ def contact_torques(
 
 
 @jit
-def _min_norm(A, b):  # pragma: no cover - compiled
-    """``A^T (A A^T)^-1 b`` by a 6x6 Cholesky; None when ``A A^T`` is not PD.
+def _min_norm(Jc, weight, tau):  # pragma: no cover - compiled
+    """``y = (A A^T)^-1 b`` by a 6x6 Cholesky; None when ``A A^T`` is not PD.
 
-    ``A`` (6, nfc) of full row rank: the minimum-norm solution of ``A g = b``.
+    ``A = (Jc D)[:, :6]^T`` (6, nfc), ``D = diag(weight)``, ``b = tau[:6]``: the
+    minimum-norm solution of ``A g = b`` is ``g = A^T y``. Loops, no BLAS call:
+    the matrices are 6 x 12 at most for two feet.
     """
-    G = A @ A.T
+    G = np.empty((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            s = 0.0
+            for r in range(Jc.shape[0]):
+                w = weight[r]
+                s += Jc[r, i] * Jc[r, j] * (w * w)
+            G[i, j] = s
+    tr = 0.0
+    for i in range(6):
+        tr += G[i, i]
     L = np.zeros((6, 6))
-    tol = 1e-12 * (np.trace(G) + 1e-300)
+    tol = 1e-12 * (tr + 1e-300)
     for i in range(6):
         for j in range(i + 1):
             s = G[i, j]
@@ -351,7 +371,7 @@ def _min_norm(A, b):  # pragma: no cover - compiled
                 L[i, j] = s / L[j, j]
     y = np.empty(6)
     for i in range(6):  # L y = b
-        s = b[i]
+        s = tau[i]
         for k in range(i):
             s -= L[i, k] * y[k]
         y[i] = s / L[i, i]
@@ -360,7 +380,7 @@ def _min_norm(A, b):  # pragma: no cover - compiled
         for k in range(i + 1, 6):
             s -= L[k, i] * y[k]
         y[i] = s / L[i, i]
-    return A.T @ y
+    return y
 
 
 @jit

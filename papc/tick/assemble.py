@@ -210,6 +210,7 @@ class CompiledTick:
             ws.set("sinusoids", cmd_par)
         self.pasfs = self._build_pasfs(spec, sizes_pasf)
         self.manifold = robot.nq != robot.nv
+        self._difference = robot.difference  # looked up once
         self.q_ref = spec.q_ref if self.manifold else None
         # what each tick passes, looked up once
         self._arrays = (self.ws.floats, self.ws.ints)
@@ -533,11 +534,11 @@ class CompiledTick:
 
     def _posture_error(self, q: np.ndarray) -> None:
         """``q_ref (-) q`` through Pinocchio when ``nq != nv`` (manifold joints)."""
-        ws, robot = self.ws, self.robot
+        ws = self.ws
         if not ws["started"] and ws["take_qref"] and np.isfinite(q).all():
             self.q_ref = np.array(q, dtype=float)  # the first tick's configuration
         if self.q_ref is not None:
-            ws["posture_error"][:] = robot.difference(q, self.q_ref)
+            ws["posture_error"][:] = self._difference(q, self.q_ref)
 
 
 def _compiled_entry(kernel: Any) -> Callable[..., Any]:

@@ -12,8 +12,9 @@ code; ``tests/reference_projection.py`` holds the NumPy oracle.
 On the fast path nothing is allocated: every intermediate lives in a
 caller-owned float64 ``scratch`` vector of length :func:`scratch_size`, the
 small products are explicit loops (no BLAS call overhead on 3 x 6 matrices)
-and the extreme eigenvalues of ``A_i = Jbar_i Jbar_i^T`` come from a cyclic
-Jacobi routine (:func:`_sym_eig_extremes`) instead of LAPACK.
+and the extreme eigenvalues of ``A_i = Jbar_i Jbar_i^T`` come from
+:func:`_sym_eig_extremes` (Jacobi in registers up to 3 x 3, Householder and
+implicit QL above) instead of LAPACK.
 
 Choices made for speed (each measured on a 3 + 3 row, 6 joint stack):
 
@@ -54,7 +55,8 @@ SVD = 1
 
 _EPS = 2.220446049250313e-16
 _MAX_SWEEPS = 60
-"""Safety cap on Jacobi sweeps; 3 x 3 needs about 4, 12 x 12 about 8."""
+"""Safety cap on Jacobi sweeps (3 x 3 needs about 4) and on QL iterations per
+eigenvalue (about 2)."""
 
 
 def scratch_size(m: int, n: int) -> int:
@@ -169,68 +171,128 @@ def _eig3(a00, a10, a11, a20, a21, a22):  # pragma: no cover - compiled
 
 
 @_jit
-def _jacobi_rotate(w, m, p, q):  # pragma: no cover - compiled
-    """Jacobi rotation of rows/columns ``p < q`` of the flat m x m ``w``.
+def _tridiagonalize(w, m):  # pragma: no cover - compiled
+    """Householder reduction of the flat m x m ``w`` (lower triangle) to tridiagonal.
 
-    Zeroes ``w_pq``. Only the upper triangle of ``w`` is kept up to date (half
-    the stores, no branch in the loops).
+    ``A = Q T Q^T`` with ``Q`` a product of reflections ``H = I - beta u u^T``,
+    applied two-sided to the trailing block (lower triangle only). Eigenvalues
+    only, so ``Q`` is not kept: on return ``w[:m]`` holds the diagonal of ``T``
+    and ``w[m:2m]`` its subdiagonal with a trailing 0 (``m >= 2``). The upper row
+    of step ``k`` holds its work vector ``p = beta A u``. About ``4 m^3 / 3``
+    flops; backward stable (the eigenvalues of ``T`` are those of a matrix
+    within a few ``eps ||A||`` of ``A``).
     """
-    apq = w[p * m + q]
-    app = w[p * m + p]
-    aqq = w[q * m + q]
-    t, c, s = _jacobi_angle(app, aqq, apq)
-    w[p * m + p] = app - t * apq
-    w[q * m + q] = aqq + t * apq
-    w[p * m + q] = 0.0
-    for k in range(p):
-        akp = w[k * m + p]
-        akq = w[k * m + q]
-        w[k * m + p] = c * akp - s * akq
-        w[k * m + q] = s * akp + c * akq
-    for k in range(p + 1, q):
-        akp = w[p * m + k]
-        akq = w[k * m + q]
-        w[p * m + k] = c * akp - s * akq
-        w[k * m + q] = s * akp + c * akq
-    for k in range(q + 1, m):
-        akp = w[p * m + k]
-        akq = w[q * m + k]
-        w[p * m + k] = c * akp - s * akq
-        w[q * m + k] = s * akp + c * akq
+    for k in range(m - 2):
+        c0 = k + 1
+        x0 = w[c0 * m + k]
+        sigma = 0.0
+        for i in range(c0 + 1, m):
+            x = w[i * m + k]
+            sigma += x * x
+        if sigma == 0.0:  # already tridiagonal in this column
+            continue
+        nrm = math.sqrt(x0 * x0 + sigma)
+        alpha = -nrm if x0 >= 0.0 else nrm
+        u0 = x0 - alpha  # u = x - alpha e_1, stored over x
+        w[c0 * m + k] = u0
+        beta = 2.0 / (u0 * u0 + sigma)
+        up = 0.0
+        for i in range(c0, m):  # p = beta A22 u, from the lower triangle
+            s = 0.0
+            for j in range(c0, i + 1):
+                s += w[i * m + j] * w[j * m + k]
+            for j in range(i + 1, m):
+                s += w[j * m + i] * w[j * m + k]
+            s *= beta
+            w[k * m + i] = s
+            up += s * w[i * m + k]
+        half = 0.5 * beta * up
+        for i in range(c0, m):  # p <- p - (beta u.p / 2) u
+            w[k * m + i] -= half * w[i * m + k]
+        for i in range(c0, m):  # A22 -= u p^T + p u^T (lower triangle)
+            ui = w[i * m + k]
+            pi = w[k * m + i]
+            for j in range(c0, i + 1):
+                w[i * m + j] -= ui * w[k * m + j] + pi * w[j * m + k]
+        w[c0 * m + k] = alpha
+    for i in range(1, m):  # diagonal into row 0 (its upper part is free)
+        w[i] = w[i * m + i]
+    for i in range(1, m - 1):  # subdiagonal into row 1 (read from rows >= 2)
+        w[m + i] = w[(i + 1) * m + i]
+    w[2 * m - 1] = 0.0
 
 
 @_jit
-def _eig_cyclic(w, m, tiny):  # pragma: no cover - compiled
-    """Cyclic (row order) Jacobi on the upper triangle of the flat m x m ``w``."""
-    for _ in range(_MAX_SWEEPS):
-        rotated = False
-        for p in range(m - 1):
-            for q in range(p + 1, m):
-                if abs(w[p * m + q]) > tiny:
-                    _jacobi_rotate(w, m, p, q)
-                    rotated = True
-        if not rotated:
-            break
-    lo = w[0]
+def _tridiagonal_extremes(d, e, m):  # pragma: no cover - compiled
+    """Lowest and highest eigenvalue of the symmetric tridiagonal ``(d, e)``.
+
+    Implicit QL with Wilkinson shifts, eigenvalues only (``d`` and ``e`` are
+    overwritten; ``e[m-1]`` must be 0). A subdiagonal entry is dropped when it no
+    longer changes ``|d_i| + |d_{i+1}|`` in floating point, so each eigenvalue is
+    exact to a few ``eps ||T||``; about 2 iterations of ``O(m)`` per eigenvalue.
+    """
+    for ll in range(m):
+        for _ in range(_MAX_SWEEPS):
+            mm = ll
+            while mm < m - 1:
+                dd = abs(d[mm]) + abs(d[mm + 1])
+                if abs(e[mm]) + dd == dd:
+                    break
+                mm += 1
+            if mm == ll:
+                break
+            # entries are scaled into [2^-400, 2^400] (_sym_eig_extremes), so the
+            # squares below neither overflow nor underflow: sqrt, not hypot
+            g = (d[ll + 1] - d[ll]) / (2.0 * e[ll])
+            r = math.sqrt(g * g + 1.0)
+            g = d[mm] - d[ll] + e[ll] / (g + math.copysign(r, g))
+            s = 1.0
+            c = 1.0
+            p = 0.0
+            underflow = False
+            for i in range(mm - 1, ll - 1, -1):
+                f = s * e[i]
+                b = c * e[i]
+                r = math.sqrt(f * f + g * g)
+                e[i + 1] = r
+                if r == 0.0:  # recover from underflow: split here
+                    d[i + 1] -= p
+                    e[mm] = 0.0
+                    underflow = True
+                    break
+                inv = 1.0 / r
+                s = f * inv
+                c = g * inv
+                g = d[i + 1] - p
+                r = (d[i] - g) * s + 2.0 * c * b
+                p = s * r
+                d[i + 1] = g + p
+                g = c * r - b
+            if not underflow:
+                d[ll] -= p
+                e[ll] = g
+                e[mm] = 0.0
+    lo = d[0]
     hi = lo
     for i in range(1, m):
-        d = w[i * m + i]
-        lo = min(lo, d)
-        hi = max(hi, d)
+        lo = min(lo, d[i])
+        hi = max(hi, d[i])
     return lo, hi
 
 
 @_jit
 def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
-    """Lowest and highest eigenvalue of a symmetric matrix by cyclic Jacobi.
+    """Lowest and highest eigenvalue of a symmetric matrix.
 
-    Only the lower triangle is read (like ``numpy.linalg.eigvalsh``). Sweeps in
-    row order until no off-diagonal entry exceeds ``eps max|a_ij| / (8 m)``
-    (dropping those moves each eigenvalue by less than ``eps max|a_ij| / 8``);
-    Jacobi rotations are backward stable, so the error is a few ``eps ||A||``
-    (measured: below ``3e-15 ||A||`` for m <= 12). Entries beyond ``2^+-400``
-    are first scaled by an exact power of two. m = 3 runs in registers
-    (:func:`_eig3`).
+    Only the lower triangle is read (like ``numpy.linalg.eigvalsh``). m = 2 and
+    m = 3 by Jacobi rotations in registers (:func:`_eig3`), until no
+    off-diagonal entry exceeds ``eps max|a_ij| / (8 m)``; m >= 4 by a
+    Householder reduction to tridiagonal form (:func:`_tridiagonalize`) and
+    implicit QL (:func:`_tridiagonal_extremes`), about ``4 m^3 / 3`` flops (the
+    cyclic Jacobi it replaced took 13 us on the 12 x 12 of two 6-D contacts,
+    this about 2 us). Both are backward stable, so the error is a few
+    ``eps ||A||`` (tests: within ``1e-14 ||A||`` of ``eigvalsh`` for m <= 12).
+    Entries beyond ``2^+-400`` are first scaled by an exact power of two.
 
     Args:
         a: 1-D float64 array, the m x m matrix row major in ``a[:m*m]``; not
@@ -248,7 +310,7 @@ def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
     for i in range(m):
         for j in range(i + 1):
             x = a[i * m + j]
-            work[j * m + i] = x  # the routines below keep the upper triangle
+            work[i * m + j] = x  # the routines below read the lower triangle
             x = abs(x)
             if not x < math.inf:
                 return math.nan, math.nan
@@ -261,20 +323,20 @@ def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
     if scale > 2.0**400 or scale < 2.0**-400:
         e = math.frexp(scale)[1]
         for i in range(m):
-            for j in range(i, m):
+            for j in range(i + 1):
                 work[i * m + j] = math.ldexp(work[i * m + j], -e)
         scale = math.ldexp(scale, -e)
-    tiny = _EPS * scale / (8.0 * m)
     if m == 2:
         lo = work[0]
         hi = work[3]
-        if abs(work[1]) > tiny:
-            t, _, _ = _jacobi_angle(lo, hi, work[1])
-            lo -= t * work[1]
-            hi += t * work[1]
+        if abs(work[2]) > _EPS * scale / 16.0:
+            t, _, _ = _jacobi_angle(lo, hi, work[2])
+            lo -= t * work[2]
+            hi += t * work[2]
         lo, hi = min(lo, hi), max(lo, hi)
     else:
-        lo, hi = _eig_cyclic(work, m, tiny)
+        _tridiagonalize(work, m)
+        lo, hi = _tridiagonal_extremes(work[:m], work[m : 2 * m], m)
     if e != 0:
         lo = math.ldexp(lo, e)
         hi = math.ldexp(hi, e)
@@ -311,23 +373,34 @@ def _solve_t(low, m, dinv, B, r0, n, out, c0):  # pragma: no cover - compiled
     """``out[:, c0:c0+m] = (A^{-1} B[r0:r0+m, :n])^T`` with ``A = L L^T``.
 
     ``B`` and ``out`` are 2-D: the transposed solution (``Jbar^T A^-1``, the
-    pseudo-inverse) lands in its columns of ``Gp0``/``Gp`` without a copy. Rows
-    are the outer loop, so the independent columns overlap in the CPU.
+    pseudo-inverse) lands in its columns of ``Gp0``/``Gp`` without a copy. Each
+    substitution step updates all ``n`` columns at once (the loop over columns is
+    innermost): the columns are independent, so no step waits on the one before,
+    and every entry sees the same operations in the same order as a dot product
+    would give it.
     """
     for i in range(m):  # forward: L y = b
+        ci = c0 + i
+        for c in range(n):
+            out[c, ci] = B[r0 + i, c]
+        for q in range(i):
+            x = low[i * m + q]
+            cq = c0 + q
+            for c in range(n):
+                out[c, ci] -= x * out[c, cq]
         d = dinv[i]
         for c in range(n):
-            s = B[r0 + i, c]
-            for q in range(i):
-                s -= low[i * m + q] * out[c, c0 + q]
-            out[c, c0 + i] = s * d
+            out[c, ci] *= d
     for i in range(m - 1, -1, -1):  # back: L^T x = y
+        ci = c0 + i
+        for q in range(i + 1, m):
+            x = low[q * m + i]
+            cq = c0 + q
+            for c in range(n):
+                out[c, ci] -= x * out[c, cq]
         d = dinv[i]
         for c in range(n):
-            s = out[c, c0 + i]
-            for q in range(i + 1, m):
-                s -= low[q * m + i] * out[c, c0 + q]
-            out[c, c0 + i] = s * d
+            out[c, ci] *= d
 
 
 @_jit
@@ -382,6 +455,11 @@ def _solve3(f, B, r0, n, out, c0):  # pragma: no cover - compiled
     """:func:`_solve_t` for m = 3 with the factor ``f`` of :func:`_cholesky3`."""
     _, l10, _, l20, l21, _, d0, d1, d2 = f
     for c in range(n):
+        if B[r0, c] == 0.0 and B[r0 + 1, c] == 0.0 and B[r0 + 2, c] == 0.0:
+            out[c, c0] = 0.0  # a joint that does not move the level
+            out[c, c0 + 1] = 0.0
+            out[c, c0 + 2] = 0.0
+            continue
         y0 = B[r0, c] * d0
         y1 = (B[r0 + 1, c] - l10 * y0) * d1
         y2 = (B[r0 + 2, c] - l20 * y0 - l21 * y1) * d2
@@ -412,6 +490,9 @@ def _dpinv3(Gamma, a, dJb, Z, P0, n, dP):  # pragma: no cover - compiled
         h0 = dJb[0, q]
         h1 = dJb[1, q]
         h2 = dJb[2, q]
+        if g0 == 0.0 and g1 == 0.0 and g2 == 0.0:
+            if h0 == 0.0 and h1 == 0.0 and h2 == 0.0:
+                continue  # a joint this level does not move
         z0 = Z[q, 0]
         z1 = Z[q, 1]
         z2 = Z[q, 2]
@@ -443,6 +524,10 @@ def _null_update3(P0, a, dP, Gamma, dJb, n, N, dN, first, last):  # pragma: no c
         p0 = P0[r, a]
         p1 = P0[r, a + 1]
         p2 = P0[r, a + 2]
+        if _zero_row(P0, r, a, dP, 3, last):  # N[r] and dN[r] stay as they are
+            if first:
+                _identity_row(N, dN, r, n, last)
+            continue
         if last:
             for c in range(n):
                 x = p0 * Gamma[a, c] + p1 * Gamma[a + 1, c] + p2 * Gamma[a + 2, c]
@@ -468,6 +553,29 @@ def _null_update3(P0, a, dP, Gamma, dJb, n, N, dN, first, last):  # pragma: no c
                 else:
                     N[r, c] -= x
                     dN[r, c] -= y
+
+
+@_jit
+def _identity_row(N, dN, r, n, last):  # pragma: no cover - compiled
+    """Row ``r`` of ``N = I`` and, unless ``last``, of ``dN = 0``."""
+    for c in range(n):
+        N[r, c] = 1.0 if r == c else 0.0
+    if not last:
+        for c in range(n):
+            dN[r, c] = 0.0
+
+
+@_jit
+def _zero_row(P0, r, a, dP, m, last):  # pragma: no cover - compiled
+    """True when ``P0[r, a:a+m]`` (and unless ``last``, ``dP[r, :m]``) are all 0."""
+    for q in range(m):
+        if P0[r, a + q] != 0.0:
+            return False
+    if not last:
+        for q in range(m):
+            if dP[r, q] != 0.0:
+                return False
+    return True
 
 
 @_jit
@@ -515,18 +623,20 @@ def _jbar(J, Jd, a, m, N, dN, n, Gamma, dJb):  # pragma: no cover - compiled
     """(4c) for rows ``a:a+m``: ``Gamma = J N``, ``dJb = Jd N + J dN`` in one pass.
 
     Row updates along contiguous rows (``Gamma[r] += J[r, q] N[q]``), which the
-    compiler vectorizes; the loads of ``N`` serve both products.
+    compiler vectorizes; the loads of ``N`` serve both products. A joint that
+    moves neither ``J[r]`` nor ``Jd[r]`` (both 0: a foot's row and an arm joint)
+    adds nothing and is skipped.
     """
     for r in range(m):
         ra = a + r
-        x = J[ra, 0]
-        xd = Jd[ra, 0]
         for c in range(n):
-            Gamma[ra, c] = x * N[0, c]
-            dJb[r, c] = xd * N[0, c] + x * dN[0, c]
-        for q in range(1, n):
+            Gamma[ra, c] = 0.0
+            dJb[r, c] = 0.0
+        for q in range(n):
             x = J[ra, q]
             xd = Jd[ra, q]
+            if x == 0.0 and xd == 0.0:  # a joint that does not move this row
+                continue
             for c in range(n):
                 y = N[q, c]
                 Gamma[ra, c] += x * y
@@ -540,19 +650,18 @@ def _dpinv(Gamma, a, dJb, Z, P0, m, n, t, dP):  # pragma: no cover - compiled
     The derivative of the exact pseudo-inverse, ``(I - P0 Jbar) dJbar^T A^-1 -
     P0 dJbar P0``, with ``Z = dJbar^T A^-1`` (n x m). ``t`` (m x m) is flat.
     """
-    for r in range(m):
+    for r in range(m):  # row updates t[r] += x Z[q] + y P0[q]: no serial sums
         ra = a + r
+        o = r * m
         for c in range(m):
-            s0 = 0.0
-            s1 = 0.0
-            q = 0
-            while q + 2 <= n:
-                s0 += Gamma[ra, q] * Z[q, c] + dJb[r, q] * P0[q, a + c]
-                s1 += Gamma[ra, q + 1] * Z[q + 1, c] + dJb[r, q + 1] * P0[q + 1, a + c]
-                q += 2
-            if q < n:
-                s0 += Gamma[ra, q] * Z[q, c] + dJb[r, q] * P0[q, a + c]
-            t[r * m + c] = s0 + s1
+            t[o + c] = 0.0
+        for q in range(n):
+            x = Gamma[ra, q]
+            y = dJb[r, q]
+            if x == 0.0 and y == 0.0:  # a joint this level does not move
+                continue
+            for c in range(m):
+                t[o + c] += x * Z[q, c] + y * P0[q, a + c]
     for r in range(n):
         for c in range(m):
             dP[r, c] = Z[r, c]
@@ -569,15 +678,14 @@ def _null_update(P0, a, dP, Gamma, dJb, m, n, N, dN, first, last):  # pragma: no
     ``P0`` is ``Gp0[:, a:a+m]``, ``Jbar`` is ``Gamma[a:a+m]``, ``dP`` is n x m.
     With ``first`` the current ``N`` is ``I`` and ``dN`` is 0 (not read).
     In place: nothing on the right depends on ``N`` or ``dN``. Row updates as in
-    :func:`_jbar`.
+    :func:`_jbar`; a row ``r`` whose ``P0`` (and ``dP0``) entries are all 0 (a
+    joint that does not move the level) is left as it is.
     """
     for r in range(n):
         if first:
-            for c in range(n):
-                N[r, c] = 1.0 if r == c else 0.0
-            if not last:
-                for c in range(n):
-                    dN[r, c] = 0.0
+            _identity_row(N, dN, r, n, last)
+        if _zero_row(P0, r, a, dP, m, last):  # a joint the level does not move
+            continue
         for q in range(m):
             p = P0[r, a + q]
             ra = a + q
@@ -901,8 +1009,10 @@ def integrate_zbar(
 
     The increments of level ``i`` remove what the higher levels' increments
     explain, through the trapezoidal coupling ``C = J Gamma^+`` (the exact
-    pseudo-inverses: with damping ``Gamma^+`` differs from them). On the first
-    tick (``started`` False) ``zbar = X``.
+    pseudo-inverses: with damping ``Gamma^+`` differs from them). Only ``C``'s
+    blocks below the diagonal (rows of level ``i``, columns of levels ``< i``)
+    take part, so only they are computed; the other entries are set to 0. On the
+    first tick (``started`` False) ``zbar = X``.
 
     Args:
         J: Stacked task Jacobians (m, n).
@@ -913,24 +1023,32 @@ def integrate_zbar(
         offs: int64 (k + 1,) row offsets of the levels.
         started: False on the first tick.
         X_prev: (m,) ``X`` of the previous tick, updated.
-        C_prev: (m, m) ``C`` of the previous tick, updated.
+        C_prev: (m, m) ``C`` of the previous tick (its blocks below the
+            diagonal), updated.
         zbar: (m,) prioritized coordinates, updated.
         zbar_dot: (m,) output ``Gamma v``.
-        C: (m, m) work.
+        C: (m, m) work: ``J Gamma^+`` below the block diagonal.
         dz: (m,) work: the increments.
     """
     mt, n = J.shape
     k = offs.shape[0] - 1
     for r in range(mt):
         zbar_dot[r] = _dot_row_vec(Gamma, r, v, n)
-    for r in range(mt):
-        x = J[r, 0]
-        for c in range(mt):
-            C[r, c] = x * Gp0[0, c]
-        for q in range(1, n):
-            x = J[r, q]
-            for c in range(mt):
-                C[r, c] += x * Gp0[q, c]
+    for i in range(k):  # only the blocks below the diagonal are ever read
+        a = offs[i]
+        for r in range(a, offs[i + 1]):
+            for c in range(a, mt):
+                C[r, c] = 0.0
+            if a == 0:
+                continue
+            for c in range(a):
+                C[r, c] = 0.0
+            for q in range(n):
+                x = J[r, q]
+                if x == 0.0:  # a joint that does not move this row
+                    continue
+                for c in range(a):
+                    C[r, c] += x * Gp0[q, c]
     if not started:
         for r in range(mt):
             zbar[r] = X[r]
