@@ -484,6 +484,40 @@ def _placements_view(data: pin.Data, nframes: int) -> np.ndarray | None:
     return view
 
 
+_INERTIA_DOUBLES = 10  # mass, centre (3), rotational inertia (6 of a Symmetric3)
+
+
+def _inertias_view(model: pin.Model) -> np.ndarray | None:
+    """All body inertias ``model.inertias`` as one (njoints, 10) view, or None.
+
+    Per joint: mass [kg], centre of mass in the joint frame [m], then the six
+    entries of the rotational inertia. Pinocchio stores ``model.inertias`` as a
+    contiguous vector of inertias of 10 doubles each (mass first); the view is
+    returned only if every inertia's centre (as Pinocchio's accessor exposes
+    it) sits where that layout puts it and every mass and centre read through
+    the view equals Pinocchio's, so any other layout gives None (the tick then
+    asks Pinocchio for the centre-of-mass terms).
+    """
+    nj = model.njoints
+    item = np.dtype(np.float64).itemsize
+    lever0 = model.inertias[0].lever
+    base = lever0.__array_interface__["data"][0] - item
+    for i in range(nj):
+        lever = model.inertias[i].lever
+        if lever.__array_interface__["data"][0] != base + (
+            _INERTIA_DOUBLES * i + 1
+        ) * item or lever.strides != (item,):
+            return None
+    view = np.asarray(_Memory(model, base, (nj, _INERTIA_DOUBLES)))
+    for i in range(nj):
+        inertia = model.inertias[i]
+        if view[i, 0] != inertia.mass or not np.array_equal(
+            view[i, 1:4], inertia.lever
+        ):
+            return None
+    return view
+
+
 # --------------------------------------------------------------------------- #
 # the robot
 # --------------------------------------------------------------------------- #
@@ -614,6 +648,8 @@ class Robot:
         for name, view in zip(tick_memory.ROWS[2:9], self._data_views_com, strict=True):
             write_row(table, name, view)
         write_row(table, "tau", data.tau.reshape(nv))
+        self._inertia_block = _inertias_view(self.model)
+        write_row(table, "inertias", self._inertia_block)
 
     def _bind_buffers(self) -> None:
         """The per-tick buffers as views of ``_ws`` (:mod:`papc.tick.inputs`)."""
@@ -626,7 +662,13 @@ class Robot:
     def __getstate__(self) -> dict:
         # views are re-derived on unpickling: copied, they would stop aliasing
         state = dict(self.__dict__)
-        for key in ("_data_views", "_com_views", "_data_views_com", "_oMf_block"):
+        for key in (
+            "_data_views",
+            "_com_views",
+            "_data_views_com",
+            "_oMf_block",
+            "_inertia_block",
+        ):
             state.pop(key, None)
         for key in ("q", "v", "M", "h"):
             state.pop(key, None)
@@ -964,13 +1006,24 @@ class Robot:
 
     @property
     def tick_memory(self) -> np.ndarray:
-        """The addresses and shapes of what a tick reads, (10, 4) int64.
+        """The addresses and shapes of what a tick reads, (11, 4) int64.
 
         Rows :data:`papc.tick.memory.ROWS`: :attr:`tick_buffers`, then
         :attr:`placements` and :attr:`pinocchio_arrays`; rewritten in place when
         :attr:`data` is replaced, so the compiled tick always reads live memory.
         """
         return self._tick_memory
+
+    @property
+    def inertias(self) -> np.ndarray | None:
+        """All body inertias ``model.inertias`` as one (njoints, 10) view, or None.
+
+        Per joint: mass [kg], centre of mass in the joint frame [m], the six
+        entries of the rotational inertia [kg m^2]; a view of the model's own
+        memory (a payload assigned to ``model.inertias[i]`` shows at once), or
+        None when Pinocchio's memory does not have that layout.
+        """
+        return self._inertia_block
 
     @property
     def placements(self) -> np.ndarray | None:
@@ -1009,7 +1062,7 @@ class Robot:
         )
 
     def tick_calls(
-        self, dynamics: bool
+        self, dynamics: bool, com: bool = True
     ) -> tuple[Callable[[np.ndarray, np.ndarray], None], Callable[[np.ndarray], None]]:
         """The tick's Pinocchio calls as two plain functions, for a hot loop.
 
@@ -1019,6 +1072,9 @@ class Robot:
 
         Args:
             dynamics: Whether the pass runs ``crba`` and ``nonLinearEffects``.
+            com: Whether it runs the centre-of-mass terms when a task asked for
+                them (:meth:`require_com`); False when the caller computes them
+                from the joint Jacobians itself (the compiled tick does).
 
         Returns:
             ``(pass_, torque)``.
@@ -1034,7 +1090,9 @@ class Robot:
             if jacdot:
                 jacdot.clear()
             robot.updates += 1
-            _pinocchio_calls(model, robot._data, qm, vm, dynamics, robot._need_com)
+            _pinocchio_calls(
+                model, robot._data, qm, vm, dynamics, com and robot._need_com
+            )
 
         def torque(a: np.ndarray) -> None:
             rnea(model, robot._data, qm_buf, vm_buf, a)

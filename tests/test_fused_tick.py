@@ -397,6 +397,7 @@ def test_memory_table_views_the_arrays_it_was_given():
         "nle": rng.normal(size=5),
         "com": rng.normal(size=3),
         "tau": rng.normal(size=5),
+        "inertias": rng.normal(size=(3, 10)),
     }
     for name, arr in given.items():
         memory.write_row(table, name, arr)

@@ -23,6 +23,7 @@ from ..constraints.sns import workspace_sizes
 from ..exceptions import ShapeError
 from ..pasf import PASF
 from ..tasks import _compiled
+from ..tasks.center_of_mass import mass_tables
 from . import fused
 from .inputs import copy_inputs, robot_buffer_views
 from .project import scratch_size
@@ -184,6 +185,7 @@ class CompiledTick:
                 "nsiw": nsiw,
                 "ncon": 0 if spec.contacts is None else len(spec.contacts.contacts),
                 "nfc": 0 if spec.contacts is None else spec.contacts.rows,
+                "nj": robot.model.njoints if plan.uses_com else 0,
             }
         )
         self._fill_sizes(spec, m)
@@ -201,6 +203,7 @@ class CompiledTick:
         ws.set("uses_com", self.uses_com)
         if self.uses_com:
             robot.require_com()
+        self._com_compiled = self._fill_com(robot) if self.uses_com else False
         ws.set("block", robot.placements is not None and len(frame_ids) > 0)
         for cmd, which, sl in constants:
             buf = ws["periodic_cmd" if which == 0 else "aperiodic_cmd"]
@@ -219,7 +222,9 @@ class CompiledTick:
         self._mapped = robot.actuator_map is not None
         self._uses_mass = bool(self.ws["uses_mass"])
         self._qdd_model = self.ws["qdd_model"]
-        self._pass, self._torque = robot.tick_calls(self._uses_mass)
+        self._pass, self._torque = robot.tick_calls(
+            self._uses_mass, com=not self._com_compiled
+        )
         # the model's coordinates in the robot's buffers (mapped: copy_inputs)
         views = robot_buffer_views(
             robot.tick_buffers, robot.nq, robot.nv, robot.model.nq, robot.model.nv
@@ -236,7 +241,7 @@ class CompiledTick:
         """Whether a tick needs no Python between the Pinocchio pass and the call."""
         return (
             self._block
-            and not self.uses_com
+            and not (self.uses_com and not self._com_compiled)
             and not self.python_commands
             and not self.manifold
             and not self.python_tasks
@@ -270,6 +275,26 @@ class CompiledTick:
         ws.set("rank_tol", spec.rank_tol)
         ws.set("cond2_max", spec.cond2_max)
         ws.set("dt", spec.dt)
+
+    def _fill_com(self, robot: Robot) -> bool:
+        """The model's mass tables, when the tick can compute the CoM terms.
+
+        Then the tick's Pinocchio pass leaves out
+        ``computeCentroidalMapTimeVariation`` (a second kinematic pass) and
+        :func:`~papc.tasks.center_of_mass.linear_momentum_map` fills the rows
+        the CoM tasks read from the joint Jacobians; it needs every joint's
+        placement in Pinocchio's frame memory (:attr:`Robot.placements`) and the
+        model's inertias as one block (:attr:`Robot.inertias`, read live: a
+        payload set later acts on the next tick).
+        """
+        tables = mass_tables(robot.model)
+        if tables is None or robot.placements is None or robot.inertias is None:
+            return False
+        ws = self.ws
+        ws.set("com_joints", tables.joints)
+        ws.set("mass", tables.mass)
+        ws.set("com_compiled", 1)
+        return True
 
     def _fill_bounds(self, b: JointBounds) -> None:
         """The joint bounds into the workspace (they act from the next tick)."""
@@ -444,7 +469,7 @@ class CompiledTick:
         memory = self._memory
         if not self._block:
             self._frames_one_by_one()
-        if self.uses_com:
+        if self.uses_com and not self._com_compiled:
             self.ws["mass"][()] = robot.data.mass[0]
         if commands and self.python_commands:
             self.evaluate_commands(t)

@@ -49,6 +49,7 @@ from ..constraints.contacts import contact_torques
 from ..constraints.joint_limits import viable_box
 from ..constraints.sns import STATUS_ACTIVE, STATUS_INFEASIBLE, sns_stage
 from ..tasks import _compiled
+from ..tasks.center_of_mass import linear_momentum_map
 from . import impedance, law, memory
 from .commands import hold_commands, sinusoid_terms
 from .inputs import apply_map, finish_dynamics, robot_split, take_inputs
@@ -119,13 +120,48 @@ def frame_placements(floats, ints, oMf):  # pragma: no cover - compiled
 
 @jit
 def task_rows(
-    floats, ints, q, v, vm, M, h, S, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com
+    floats,
+    ints,
+    q,
+    v,
+    vm,
+    M,
+    h,
+    S,
+    oMf,
+    Jdata,
+    dJdata,
+    M_raw,
+    nle,
+    Ag,
+    dAg,
+    com,
+    inertias,
 ):  # pragma: no cover - compiled
-    """Stage 1: dynamics in control coordinates and every built-in task's rows."""
+    """Stage 1: dynamics in control coordinates and every built-in task's rows.
+
+    With ``com_compiled`` the CoM rows' inputs (the linear rows of ``Ag`` and
+    ``dAg``, ``com``, the total mass) come from the joint Jacobians and the
+    model's live ``inertias`` (:func:`linear_momentum_map`), not from Pinocchio.
+    """
     mapped = iscalar(ints, F.mapped) != 0
     if iscalar(ints, F.uses_mass):
         finish_dynamics(M_raw, nle, S, mapped, M, h)
     frame_placements(floats, ints, oMf)
+    if iscalar(ints, F.com_compiled):  # in place of Pinocchio's centroidal map
+        linear_momentum_map(
+            oMf,
+            Jdata,
+            dJdata,
+            vm,
+            imat(ints, F.com_joints),
+            inertias,
+            mat(floats, ints, F.com_work),
+            Ag,
+            dAg,
+            com,
+        )
+        vec(floats, ints, F.mass)[0] = mat(floats, ints, F.com_work)[0, 0]
     H = cube(floats, ints, F.frames)
     J6 = cube(floats, ints, F.frame_J)
     dJ6 = cube(floats, ints, F.frame_dJ)
@@ -457,8 +493,8 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
         The result bits; :data:`BAD_INPUT` alone, with nothing written, when
         ``q_in`` or ``v_in`` has a wrong length or a non-finite value.
     """
-    robot_buf, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com, _ = memory.arrays(
-        memory_table
+    robot_buf, oMf, Jdata, dJdata, M_raw, nle, Ag, dAg, com, _, inertias = (
+        memory.arrays(memory_table)
     )
     n = mat(floats, ints, F.J).shape[1]
     q, v, qm, vm, M, h, S = robot_split(
@@ -484,6 +520,7 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
             Ag,
             dAg,
             com,
+            inertias,
         )
     if stages & PROJECT:
         projection(floats, ints, q, v)

@@ -1,9 +1,12 @@
 """The robot's memory a tick reads, handed to the compiled tick as one table.
 
-Every tick reads ten arrays that belong to the robot: its buffer array
-(:mod:`papc.tick.inputs`) and nine of Pinocchio's (``data.oMf`` as one block,
+Every tick reads eleven arrays that belong to the robot: its buffer array
+(:mod:`papc.tick.inputs`), nine of Pinocchio's data (``data.oMf`` as one block,
 ``data.J``, ``data.dJ``, ``data.M``, ``data.nle``, ``data.Ag``, ``data.dAg``,
-``data.com[0]``, ``data.tau``). Passed one by one, each costs the compiled
+``data.com[0]``, ``data.tau``) and the model's body inertias
+(``model.inertias`` as one (njoints, 10) block: mass, centre, rotational
+inertia; read live, so that a payload set after a controller's construction
+acts on its next tick). Passed one by one, each costs the compiled
 call's entry about 0.15 us (numba unboxes every array argument); instead the
 robot keeps their addresses and shapes in one int64 table
 (:attr:`papc.robot.Robot.tick_memory`, rewritten whenever its ``data`` or
@@ -26,7 +29,19 @@ from .._jit import jit
 
 __all__ = ["ROWS", "arrays", "memory_table", "write_row"]
 
-ROWS = ("robot_buf", "oMf", "J", "dJ", "M", "nle", "Ag", "dAg", "com", "tau")
+ROWS = (
+    "robot_buf",
+    "oMf",
+    "J",
+    "dJ",
+    "M",
+    "nle",
+    "Ag",
+    "dAg",
+    "com",
+    "tau",
+    "inertias",
+)
 """The table's rows, in order: what :func:`arrays` returns."""
 
 _C, _FORTRAN = 0, 1
@@ -65,7 +80,7 @@ def arrays(table):  # pragma: no cover - compiled
     """The arrays of :data:`ROWS` from their table (views, nothing copied).
 
     Pinocchio's matrices are column-major (Fortran order), the placement block
-    row-major.
+    row-major, like the inertia block.
     """
     return (
         _vector(table, 0),
@@ -78,10 +93,18 @@ def arrays(table):  # pragma: no cover - compiled
         _f_matrix(table, 7),
         _vector(table, 8),
         _vector(table, 9),
+        _c_matrix(table, 10),
     )
 
 
-_ORDERS = {"robot_buf": _C, "oMf": _C, "nle": _C, "com": _C, "tau": _C}
+_ORDERS = {
+    "robot_buf": _C,
+    "oMf": _C,
+    "nle": _C,
+    "com": _C,
+    "tau": _C,
+    "inertias": _C,
+}
 
 
 def write_row(table: np.ndarray, name: str, array: np.ndarray | None) -> None:
@@ -91,8 +114,8 @@ def write_row(table: np.ndarray, name: str, array: np.ndarray | None) -> None:
         table: A table of :func:`memory_table`.
         name: One of :data:`ROWS`.
         array: A float64 array with the row's layout (C for ``robot_buf``,
-            ``oMf``, ``nle``, ``com``; Fortran for the matrices), or None for an
-            absent placement block.
+            ``oMf``, ``nle``, ``com``, ``tau``, ``inertias``; Fortran for the
+            matrices), or None for an absent placement or inertia block.
 
     Raises:
         ValueError: If the array is not float64 or not laid out as the row needs

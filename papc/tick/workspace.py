@@ -77,6 +77,8 @@ FIELDS: tuple[Field, ...] = (
     Field("task_rows", ("ne", 9), "i", "per task entry, its plan row"),
     Field("frame_ids", ("nf",), "i", "Pinocchio ids of the tasks' frames"),
     Field("mass", (), "f", "total mass [kg] (centre-of-mass rows)"),
+    Field("com_joints", ("nj", 4), "i", "CoM terms: parent, frame row, idx_v, nv"),
+    Field("com_work", ("nj", 13), "f", "CoM terms: subtree sums, body velocity"),
     # projection and eq. (31)
     Field("level_offsets", ("k1",), "i", "row offsets of the levels"),
     Field("Gamma", ("m", "n"), "f", "[Jbar_1; ...; Jbar_k]"),
@@ -164,6 +166,7 @@ FIELDS: tuple[Field, ...] = (
     Field("mapped", (), "i", "1 when the robot has an actuator map"),
     Field("block", (), "i", "1 when placements are read in Pinocchio's memory"),
     Field("uses_com", (), "i", "1 when a task needs the centroidal map"),
+    Field("com_compiled", (), "i", "1 when the tick computes the CoM terms itself"),
     Field("uses_mass", (), "i", "1 when a stage needs M, h (else tau by one rnea)"),
     Field("qdd_model", ("mv",), "f", "qdd in the model's coordinates (for rnea)"),
 )

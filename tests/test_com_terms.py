@@ -1,0 +1,112 @@
+"""The tick's own centre-of-mass terms against Pinocchio's centroidal map.
+
+:func:`papc.tasks.center_of_mass.linear_momentum_map` replaces
+``computeCentroidalMapTimeVariation`` in the tick's Pinocchio pass: its rows
+0-2 of ``A_g`` and ``dA_g/dt`` and the centre of mass must be Pinocchio's, on
+fixed and floating bases, serial and branched trees.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import papc
+from papc.tasks.center_of_mass import linear_momentum_map, mass_tables
+
+ROBOTS = {
+    "panda": {},
+    "ur5": {},
+    "g1": {},
+    "g1 floating": {"floating_base": True},
+    "go2 floating": {"floating_base": True},
+}
+
+
+@pytest.fixture(scope="module", params=list(ROBOTS))
+def robot(request) -> papc.Robot:
+    name = request.param.split()[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return papc.load_robot(name, geometry=False, **ROBOTS[request.param])
+
+
+def _state(model: pin.Model, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    q = pin.integrate(model, pin.neutral(model), 0.5 * rng.standard_normal(model.nv))
+    return q, rng.standard_normal(model.nv)
+
+
+def _ours(robot: papc.Robot, q: np.ndarray, v: np.ndarray):
+    model = robot.model
+    data = model.createData()
+    pin.computeJointJacobiansTimeVariation(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    tables = mass_tables(model)
+    assert tables is not None
+    oMf = np.array(
+        [np.concatenate([f.rotation.T.ravel(), f.translation]) for f in data.oMf]
+    )
+    Ag = np.full((6, model.nv), np.nan)
+    dAg = np.full((6, model.nv), np.nan)
+    com = np.full(3, np.nan)
+    work = np.full((model.njoints, 13), np.nan)
+    linear_momentum_map(
+        oMf, data.J, data.dJ, v, tables.joints, tables.bodies, work, Ag, dAg, com
+    )
+    return Ag, dAg, com, tables
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_matches_pinocchio_centroidal_map(robot, seed):
+    model = robot.model
+    q, v = _state(model, seed)
+    Ag, dAg, com, tables = _ours(robot, q, v)
+    ref = model.createData()
+    pin.computeCentroidalMapTimeVariation(model, ref, q, v)
+    pin.computeTotalMass(model, ref)
+    scale = np.abs(ref.Ag[:3]).max()
+    assert np.abs(Ag[:3] - ref.Ag[:3]).max() <= 1e-13 * scale
+    assert np.abs(dAg[:3] - ref.dAg[:3]).max() <= 1e-13 * np.abs(ref.dAg[:3]).max()
+    np.testing.assert_allclose(com, ref.com[0], rtol=0, atol=1e-13)
+    assert tables.mass == pytest.approx(ref.mass[0], rel=1e-14)
+    assert np.isnan(Ag[3:]).all()  # the angular rows are not written
+
+
+def test_a_velocity_column_is_the_com_velocity(robot):
+    """``A_g[:3] v / m`` is the CoM velocity, ``dA_g[:3] v / m + A_g[:3] a / m``
+    its acceleration (Pinocchio's ``centerOfMass`` with ``(q, v, a)``)."""
+    model = robot.model
+    q, v = _state(model, 7)
+    a = np.random.default_rng(8).standard_normal(model.nv)
+    Ag, dAg, _com, tables = _ours(robot, q, v)
+    ref = model.createData()
+    pin.centerOfMass(model, ref, q, v, a)
+    np.testing.assert_allclose(Ag[:3] @ v / tables.mass, ref.vcom[0], atol=1e-12)
+    acc = (dAg[:3] @ v + Ag[:3] @ a) / tables.mass
+    np.testing.assert_allclose(acc, ref.acom[0], atol=1e-11)
+
+
+def test_tick_leaves_out_the_centroidal_pass_and_keeps_robot_com(robot):
+    """A CoM controller's tick computes the terms itself; ``robot.com()`` and
+    ``robot.com_jacobian()`` still read the tick's state afterwards."""
+    if not robot.is_fixed_base:
+        pytest.skip("a floating base needs contacts; covered by test_floating")
+    ctrl = papc.Controller(
+        robot,
+        [papc.Level(papc.CenterOfMass(), gains=papc.Gains(10.0, 5.0))],
+        1e-3,
+    )
+    assert ctrl._ws["com_compiled"] == 1
+    q, v = _state(robot.model, 3)
+    ctrl.compute(q, v, 0.0)
+    ref = robot.model.createData()
+    pin.computeCentroidalMapTimeVariation(robot.model, ref, q, v)
+    np.testing.assert_allclose(robot.com(), ref.com[0], atol=1e-13)
+    np.testing.assert_allclose(
+        robot.com_jacobian(), ref.Ag[:3] / robot.data.mass[0], atol=1e-12
+    )
+    np.testing.assert_allclose(ctrl.x, ref.com[0], atol=1e-13)
