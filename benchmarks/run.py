@@ -1346,14 +1346,15 @@ def format_report(res: dict) -> str:
         e = res["ticks_us"][key]
         for kind in BACKENDS:
             s = e[kind]
-            tt = ""
+            texts: list[str] = []
             met = None
             if kind == "numba" and tgt is not None:
-                tt = f"<={tgt:g}" + (f" ({stretch:g})" if stretch else "")
+                texts.append(f"<={tgt:g}" + (f" ({stretch:g})" if stretch else ""))
                 met = s["median_us"] <= tgt
-                if rt is not None:
-                    tt += f", x<={rt:g}"
-                    met = met and s["ratio_to_floor"] <= rt
+            if kind == "numba" and rt is not None:
+                texts.append(f"x<={rt:g}")
+                met = (met is None or met) and s["ratio_to_floor"] <= rt
+            tt = ", ".join(texts)
             note = f" [{s['fallback_ticks']} svd]" if s["fallback_ticks"] else ""
             row(f"{key} tick, {LABELS[kind]}{note}", s, s["ratio_to_floor"], tt, met)
             if kind == "numba":

@@ -90,23 +90,71 @@ def test_a_velocity_column_is_the_com_velocity(robot):
     np.testing.assert_allclose(acc, ref.acom[0], atol=1e-11)
 
 
+def _contacts(robot: papc.Robot) -> list[papc.Contact] | None:
+    """Both G1 soles (6-D) or the Go2's four feet (points); None: fixed base."""
+    if robot.is_fixed_base:
+        return None
+    if "go2" in robot.name:
+        feet = [f"{leg}_foot" for leg in ("FL", "FR", "RL", "RR")]
+        return [papc.Contact(f, kind="point", friction=0.7) for f in feet]
+    feet = ("left_ankle_roll_link", "right_ankle_roll_link")
+    return [papc.Contact(f, kind="6d", friction=0.7, size=(0.17, 0.05)) for f in feet]
+
+
 def test_tick_leaves_out_the_centroidal_pass_and_keeps_robot_com(robot):
     """A CoM controller's tick computes the terms itself; ``robot.com()`` and
     ``robot.com_jacobian()`` still read the tick's state afterwards."""
-    if not robot.is_fixed_base:
-        pytest.skip("a floating base needs contacts; covered by test_floating")
     ctrl = papc.Controller(
         robot,
         [papc.Level(papc.CenterOfMass(), gains=papc.Gains(10.0, 5.0))],
         1e-3,
+        contacts=_contacts(robot),
     )
     assert ctrl._ws["com_compiled"] == 1
     q, v = _state(robot.model, 3)
-    ctrl.compute(q, v, 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", papc.ContactWarning)
+        ctrl.compute(q, v, 0.0)
     ref = robot.model.createData()
     pin.computeCentroidalMapTimeVariation(robot.model, ref, q, v)
     np.testing.assert_allclose(robot.com(), ref.com[0], atol=1e-13)
     np.testing.assert_allclose(
         robot.com_jacobian(), ref.Ag[:3] / robot.data.mass[0], atol=1e-12
     )
-    np.testing.assert_allclose(ctrl.x, ref.com[0], atol=1e-13)
+    np.testing.assert_allclose(ctrl.x[-3:], ref.com[0], atol=1e-13)
+
+
+def _chain(joint_frames: bool) -> papc.Robot:
+    """Three links made in code; with or without Pinocchio's joint frames."""
+    model = pin.Model()
+    parent = 0
+    for k, jm in enumerate(
+        [pin.JointModelRZ(), pin.JointModelRY(), pin.JointModelRY()]
+    ):
+        placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3 if k else 0.0]))
+        jid = model.addJoint(parent, jm, placement, f"j{k}")
+        if joint_frames:
+            model.addJointFrame(jid)
+        body = pin.SE3(np.eye(3), np.array([0.02 * k, 0.0, 0.15]))
+        model.appendBodyToJoint(jid, pin.Inertia.FromBox(1.0, 0.05, 0.05, 0.3), body)
+        parent = jid
+    return papc.Robot(model, name=f"chain{int(joint_frames)}")
+
+
+def test_a_model_without_joint_frames_keeps_pinocchios_map():
+    """No joint frame to read a placement from: the tick asks Pinocchio, with the
+    same torques as the tick that computes the terms itself."""
+    taus = []
+    for frames in (True, False):
+        robot = _chain(frames)
+        assert (mass_tables(robot.model) is None) == (not frames)
+        ctrl = papc.Controller(
+            robot,
+            [papc.Level(papc.CenterOfMass(axes="xy"), gains=papc.Gains(50.0, 10.0))],
+            1e-3,
+        )
+        assert ctrl._ws["com_compiled"] == int(frames)
+        q = np.array([0.3, -0.7, 0.9])
+        taus.append([ctrl.step(q, np.ones(3), 1e-3 * i).tau.copy() for i in range(5)])
+    np.testing.assert_allclose(taus[0], taus[1], rtol=0, atol=1e-12)
+    assert np.abs(np.array(taus[0])).max() > 1e-2
