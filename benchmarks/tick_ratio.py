@@ -17,6 +17,10 @@ It reads the tree it measures from the working folder (its ``papc`` and its
 
 Alternate the two a few times and compare the medians; the floor [us] is
 printed next to each figure.
+
+With ``--step`` it times ``Controller.step`` (a second controller built alike,
+on the same states) against ``Controller.compute`` instead, the same way: the
+median of the per-round ratios step / compute (issue 17's target: <= 1.15).
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ def _build(run, robot: str):
         "panda": run.build_panda,
         "large": run.build_large,
         "floating": run.build_floating,
+        "anchor": run.build_anchor,
     }[robot]
     try:
         built = make("numba")
@@ -96,18 +101,68 @@ def measure(robot: str) -> dict:
     }
 
 
+def measure_step(robot: str) -> dict:
+    """Median per-round ``Controller.step`` / ``Controller.compute`` of ``robot``."""
+    run = _bench_module()
+    ctrl, q0 = _build(run, robot)
+    sctrl, _ = _build(run, robot)
+    t0 = 0.0
+    run.prime(ctrl, q0, t0)
+    run.prime(sctrl, q0, t0)
+    total = ROUNDS * PER_ROUND + WARMUP
+    qs, vs, ts = run.smooth_trajectory(ctrl.robot, q0, total, t0 + ctrl.dt, ctrl.dt)
+    tick = run.TickBench(ctrl.compute, qs, vs, ts)
+    step = run.TickBench(sctrl.step, qs, vs, ts)
+    tick.skip(WARMUP)
+    step.skip(WARMUP)
+    ratios = np.empty(ROUNDS)
+    gc.disable()
+    try:
+        for r in range(ROUNDS):
+            tick.run(PER_ROUND)
+            step.run(PER_ROUND)
+            ratios[r] = np.median(step.samples[-1]) / np.median(tick.samples[-1])
+    finally:
+        gc.enable()
+    return {
+        "robot": robot,
+        "tree": os.getcwd(),
+        "rounds": ROUNDS,
+        "ticks_per_round": PER_ROUND,
+        "step_over_compute_median": float(np.median(ratios)),
+        "ratio_p25": float(np.percentile(ratios, 25)),
+        "ratio_p75": float(np.percentile(ratios, 75)),
+        "compute_median_us": float(np.median(np.concatenate(tick.samples)) / 1e3),
+        "step_median_us": float(np.median(np.concatenate(step.samples)) / 1e3),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     """Measure, print one line, write ``--json`` (temporary name, then rename)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", choices=("testbed", "panda", "large", "floating"))
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    args = parser.parse_args(argv)
-    res = measure(args.robot or "testbed")
-    print(
-        f"{res['robot']}: tick / floor {res['ratio_median']:.3f} "
-        f"(p25 {res['ratio_p25']:.3f}, p75 {res['ratio_p75']:.3f}); "
-        f"tick {res['tick_median_us']:.2f} us, floor {res['floor_median_us']:.2f} us"
+    parser.add_argument(
+        "--robot", choices=("testbed", "panda", "large", "floating", "anchor")
     )
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    parser.add_argument(
+        "--step", action="store_true", help="time step against compute instead"
+    )
+    args = parser.parse_args(argv)
+    robot = args.robot or "testbed"
+    if args.step:
+        res = measure_step(robot)
+        print(
+            f"{robot}: step / compute {res['step_over_compute_median']:.3f} "
+            f"(p25 {res['ratio_p25']:.3f}, p75 {res['ratio_p75']:.3f}); compute "
+            f"{res['compute_median_us']:.2f} us, step {res['step_median_us']:.2f} us"
+        )
+    else:
+        res = measure(robot)
+        print(
+            f"{robot}: tick / floor {res['ratio_median']:.3f} "
+            f"(p25 {res['ratio_p25']:.3f}, p75 {res['ratio_p75']:.3f}); tick "
+            f"{res['tick_median_us']:.2f} us, floor {res['floor_median_us']:.2f} us"
+        )
     if args.json is not None:
         tmp = args.json.with_name(args.json.name + ".tmp")
         tmp.write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")

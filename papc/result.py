@@ -90,6 +90,9 @@ class ResultLayout:
         self.damped = damped
         self.span = ws.span(RESULT_FIELDS[0], RESULT_FIELDS[-1])
         self.ispan = ws.span("rank", "bound_status")
+        # the two spans as views, made once: a result copies them
+        self.float_view = ws.floats[self.span]
+        self.int_view = ws.ints[self.ispan]
         self.offsets = {
             name: (ws.offset(name) - self.span.start, ws[name].shape)
             for name in RESULT_FIELDS
@@ -119,6 +122,10 @@ RESULT_FIELDS = (
     "contact_cop",
 )
 """Workspace fields a result holds, in table order (contiguous)."""
+
+
+_frombuffer = np.frombuffer
+_new = object.__new__
 
 
 def _view(buf: np.ndarray, where: tuple[int, tuple[int, ...]]) -> np.ndarray:
@@ -343,14 +350,17 @@ def snapshot(t: float, ws: Workspace, layout: ResultLayout, code: int) -> Contro
         layout: Where the result's arrays are.
         code: The tick's result bits (:mod:`papc.tick.fused`).
     """
-    return ControlResult(
-        t,
-        code & _SATURATED != 0,
-        code & _ACTIVE != 0,
-        ws.floats[layout.span].copy(),
-        ws.ints[layout.ispan].copy(),
-        layout,
-    )
+    # read-only copies: arrays on immutable bytes (cheaper than a copy and a
+    # writeable flag set afterwards, 2 x 1.3 us against 2 x 1.0 us here); the
+    # fields set directly, as __init__ would with arrays already read-only
+    result = _new(ControlResult)
+    result.t = t
+    result.saturated = code & _SATURATED != 0
+    result.separation_active = code & _ACTIVE != 0
+    result._floats = _frombuffer(layout.float_view.tobytes(), np.float64)
+    result._ints = _frombuffer(layout.int_view.tobytes(), np.int64)
+    result._layout = layout
+    return result
 
 
 class ResultBit:
