@@ -63,6 +63,32 @@ def _build(run, robot: str):
     return built[0], np.asarray(built[1], float)
 
 
+def _interleaved(robot: str, top, bottom) -> dict:
+    """Median per-round ratio ``top`` / ``bottom`` (two :class:`TickBench`)."""
+    top.skip(WARMUP)
+    bottom.skip(WARMUP)
+    ratios = np.empty(ROUNDS)
+    gc.disable()
+    try:
+        for r in range(ROUNDS):
+            top.run(PER_ROUND)
+            bottom.run(PER_ROUND)
+            ratios[r] = np.median(top.samples[-1]) / np.median(bottom.samples[-1])
+    finally:
+        gc.enable()
+    return {
+        "robot": robot,
+        "tree": os.getcwd(),
+        "rounds": ROUNDS,
+        "ticks_per_round": PER_ROUND,
+        "ratio_median": float(np.median(ratios)),
+        "ratio_p25": float(np.percentile(ratios, 25)),
+        "ratio_p75": float(np.percentile(ratios, 75)),
+        "top_median_us": float(np.median(np.concatenate(top.samples)) / 1e3),
+        "bottom_median_us": float(np.median(np.concatenate(bottom.samples)) / 1e3),
+    }
+
+
 def measure(robot: str) -> dict:
     """Median per-round tick / floor of ``robot`` and the medians [us]."""
     run = _bench_module()
@@ -77,28 +103,10 @@ def measure(robot: str) -> dict:
     qms = [np.ascontiguousarray(p[0], float) for p in pairs]
     vms = [np.ascontiguousarray(p[1], float) for p in pairs]
     floor = run.TickBench(run.pinocchio_floor(ctrl.robot, fids, com), qms, vms, ts)
-    tick.skip(WARMUP)
-    floor.skip(WARMUP)
-    ratios = np.empty(ROUNDS)
-    gc.disable()
-    try:
-        for r in range(ROUNDS):
-            tick.run(PER_ROUND)
-            floor.run(PER_ROUND)
-            ratios[r] = np.median(tick.samples[-1]) / np.median(floor.samples[-1])
-    finally:
-        gc.enable()
-    return {
-        "robot": robot,
-        "tree": os.getcwd(),
-        "rounds": ROUNDS,
-        "ticks_per_round": PER_ROUND,
-        "ratio_median": float(np.median(ratios)),
-        "ratio_p25": float(np.percentile(ratios, 25)),
-        "ratio_p75": float(np.percentile(ratios, 75)),
-        "tick_median_us": float(np.median(np.concatenate(tick.samples)) / 1e3),
-        "floor_median_us": float(np.median(np.concatenate(floor.samples)) / 1e3),
-    }
+    res = _interleaved(robot, tick, floor)
+    res["tick_median_us"] = res.pop("top_median_us")
+    res["floor_median_us"] = res.pop("bottom_median_us")
+    return res
 
 
 def measure_step(robot: str) -> dict:
@@ -111,30 +119,13 @@ def measure_step(robot: str) -> dict:
     run.prime(sctrl, q0, t0)
     total = ROUNDS * PER_ROUND + WARMUP
     qs, vs, ts = run.smooth_trajectory(ctrl.robot, q0, total, t0 + ctrl.dt, ctrl.dt)
-    tick = run.TickBench(ctrl.compute, qs, vs, ts)
     step = run.TickBench(sctrl.step, qs, vs, ts)
-    tick.skip(WARMUP)
-    step.skip(WARMUP)
-    ratios = np.empty(ROUNDS)
-    gc.disable()
-    try:
-        for r in range(ROUNDS):
-            tick.run(PER_ROUND)
-            step.run(PER_ROUND)
-            ratios[r] = np.median(step.samples[-1]) / np.median(tick.samples[-1])
-    finally:
-        gc.enable()
-    return {
-        "robot": robot,
-        "tree": os.getcwd(),
-        "rounds": ROUNDS,
-        "ticks_per_round": PER_ROUND,
-        "step_over_compute_median": float(np.median(ratios)),
-        "ratio_p25": float(np.percentile(ratios, 25)),
-        "ratio_p75": float(np.percentile(ratios, 75)),
-        "compute_median_us": float(np.median(np.concatenate(tick.samples)) / 1e3),
-        "step_median_us": float(np.median(np.concatenate(step.samples)) / 1e3),
-    }
+    tick = run.TickBench(ctrl.compute, qs, vs, ts)
+    res = _interleaved(robot, step, tick)
+    res["step_over_compute_median"] = res.pop("ratio_median")
+    res["step_median_us"] = res.pop("top_median_us")
+    res["compute_median_us"] = res.pop("bottom_median_us")
+    return res
 
 
 def main(argv: list[str] | None = None) -> int:
