@@ -511,7 +511,11 @@ def pinocchio_floor(
     Jacobian and its derivative read with ``getFrameJacobian`` /
     ``getFrameJacobianTimeVariation``, as a plain Pinocchio loop does. With
     ``frame_jacobians=False``, only the pass (the compiled tick reads
-    ``data.J``/``data.dJ`` in place instead of the per-frame calls).
+    ``data.J``/``data.dJ`` in place instead of the per-frame calls). The CoM
+    terms are Pinocchio's ``computeCentroidalMapTimeVariation``, what a plain
+    loop calls; the compiled tick computes their linear rows from the joint
+    Jacobians instead (:func:`papc.tasks.center_of_mass.linear_momentum_map`),
+    so for a CoM robot its own pass is shorter than this one.
     """
     model = robot.model
     data = model.createData()

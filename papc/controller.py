@@ -35,6 +35,7 @@ from .result import (
     ResultLayout,
     WorkspaceView,
     level_diagnostics,
+    result_spans,
     snapshot,
 )
 from .stack import (
@@ -189,6 +190,7 @@ class Controller(RunTimeOptions):
             self.damping > 0,
             self.contacts is not None,
         )
+        self._result_spans = result_spans(self._ws, self._result_layout)
         self.separation_start = self._separation_start  # into the workspace
         self.zbar_leak = zbar_leak  # checked by the setter
         self.torque_limit = torque_limit  # checked by the setter
@@ -248,7 +250,7 @@ class Controller(RunTimeOptions):
             tick.evaluate_commands(t, checked=True)
         self._run(q, v, t, commands=False)
         monitor.last_t = t
-        return snapshot(t, self._ws, self._result_layout, self.last_code)
+        return snapshot(t, self._result_spans, self._result_layout, self.last_code)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The hot path: the tick without time checks or a result object.

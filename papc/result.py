@@ -23,6 +23,7 @@ __all__ = [
     "ResultLayout",
     "WorkspaceView",
     "level_diagnostics",
+    "result_spans",
     "snapshot",
 ]
 
@@ -90,9 +91,6 @@ class ResultLayout:
         self.damped = damped
         self.span = ws.span(RESULT_FIELDS[0], RESULT_FIELDS[-1])
         self.ispan = ws.span("rank", "bound_status")
-        # the two spans as views, made once: a result copies them
-        self.float_view = ws.floats[self.span]
-        self.int_view = ws.ints[self.ispan]
         self.offsets = {
             name: (ws.offset(name) - self.span.start, ws[name].shape)
             for name in RESULT_FIELDS
@@ -341,12 +339,23 @@ def level_diagnostics(
     return tuple(out)
 
 
-def snapshot(t: float, ws: Workspace, layout: ResultLayout, code: int) -> ControlResult:
+def result_spans(ws: Workspace, layout: ResultLayout) -> tuple[np.ndarray, np.ndarray]:
+    """The workspace's result spans as two views, for :func:`snapshot`.
+
+    Made once by the controller (not kept in ``layout``, which every result
+    holds: a result must not keep the workspace alive).
+    """
+    return ws.floats[layout.span], ws.ints[layout.ispan]
+
+
+def snapshot(
+    t: float, spans: tuple[np.ndarray, np.ndarray], layout: ResultLayout, code: int
+) -> ControlResult:
     """A :class:`ControlResult` of the tick just made: one copy of its outputs.
 
     Args:
         t: Time of the tick [s].
-        ws: The controller's workspace (:class:`papc.tick.workspace.Workspace`).
+        spans: The workspace's result spans (:func:`result_spans`).
         layout: Where the result's arrays are.
         code: The tick's result bits (:mod:`papc.tick.fused`).
     """
@@ -357,8 +366,8 @@ def snapshot(t: float, ws: Workspace, layout: ResultLayout, code: int) -> Contro
     result.t = t
     result.saturated = code & _SATURATED != 0
     result.separation_active = code & _ACTIVE != 0
-    result._floats = _frombuffer(layout.float_view.tobytes(), np.float64)
-    result._ints = _frombuffer(layout.int_view.tobytes(), np.int64)
+    result._floats = _frombuffer(spans[0].tobytes(), np.float64)
+    result._ints = _frombuffer(spans[1].tobytes(), np.int64)
     result._layout = layout
     return result
 

@@ -402,12 +402,14 @@ def _pinocchio_calls(
     vm: np.ndarray,
     dynamics: bool,
     com: bool,
+    centroidal: bool = True,
 ) -> None:
     """A tick's Pinocchio pass at model coordinates ``(qm, vm)``.
 
     Jacobians and their time variation, frame placements, with ``dynamics``
     crba (upper triangle in ``data.M``) and nonlinear effects, with ``com`` the
-    centre-of-mass terms.
+    total mass and, unless ``centroidal`` is False (the compiled tick then
+    computes the CoM rows itself), the centroidal map and its time variation.
     """
     _JACOBIANS_TV(model, data, qm, vm)
     _FRAME_PLACEMENTS(model, data)
@@ -417,7 +419,8 @@ def _pinocchio_calls(
     if com:
         # Ag, dAg and the CoM data.com[0]; the total mass into data.mass[0]
         # (centerOfMass would compute the CoM again: 3.2 against 0.3 us on G1)
-        pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
+        if centroidal:
+            pin.computeCentroidalMapTimeVariation(model, data, qm, vm)
         pin.computeTotalMass(model, data)
 
 
@@ -1000,7 +1003,9 @@ class Robot:
         ``(J, dJ, M, nle, Ag, dAg, com)``: joint Jacobians and their time
         variation, crba's upper triangle, nonlinear effects, the centroidal map,
         its time variation and the centre of mass (the last three are current
-        only when a task asked for them, :meth:`require_com`).
+        only when a task asked for them, :meth:`require_com`; a controller's
+        compiled tick refreshes only their linear rows 0-2 and the CoM, the
+        angular rows are those of the last :meth:`update`).
         """
         return self._data_views_com
 
@@ -1009,8 +1014,9 @@ class Robot:
         """The addresses and shapes of what a tick reads, (11, 4) int64.
 
         Rows :data:`papc.tick.memory.ROWS`: :attr:`tick_buffers`, then
-        :attr:`placements` and :attr:`pinocchio_arrays`; rewritten in place when
-        :attr:`data` is replaced, so the compiled tick always reads live memory.
+        :attr:`placements`, :attr:`pinocchio_arrays`, ``data.tau`` and
+        :attr:`inertias`; rewritten in place when :attr:`data` is replaced, so
+        the compiled tick always reads live memory.
         """
         return self._tick_memory
 
@@ -1072,9 +1078,11 @@ class Robot:
 
         Args:
             dynamics: Whether the pass runs ``crba`` and ``nonLinearEffects``.
-            com: Whether it runs the centre-of-mass terms when a task asked for
-                them (:meth:`require_com`); False when the caller computes them
-                from the joint Jacobians itself (the compiled tick does).
+            com: Whether it runs Pinocchio's centroidal map when a task asked
+                for the centre-of-mass terms (:meth:`require_com`); False when
+                the caller computes their linear rows from the joint Jacobians
+                itself (the compiled tick does). The total mass is computed
+                either way.
 
         Returns:
             ``(pass_, torque)``.
@@ -1090,9 +1098,7 @@ class Robot:
             if jacdot:
                 jacdot.clear()
             robot.updates += 1
-            _pinocchio_calls(
-                model, robot._data, qm, vm, dynamics, com and robot._need_com
-            )
+            _pinocchio_calls(model, robot._data, qm, vm, dynamics, robot._need_com, com)
 
         def torque(a: np.ndarray) -> None:
             rnea(model, robot._data, qm_buf, vm_buf, a)

@@ -158,3 +158,24 @@ def test_a_model_without_joint_frames_keeps_pinocchios_map():
         taus.append([ctrl.step(q, np.ones(3), 1e-3 * i).tau.copy() for i in range(5)])
     np.testing.assert_allclose(taus[0], taus[1], rtol=0, atol=1e-12)
     assert np.abs(np.array(taus[0])).max() > 1e-2
+
+
+def test_python_commands_keep_pinocchios_map():
+    """A callable command may read robot.com() before the tick's stages: with
+    one, the tick keeps Pinocchio's centroidal call."""
+    robot = papc.load_robot("panda", geometry=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = papc.Controller(
+            robot,
+            [
+                papc.Level(
+                    papc.CenterOfMass(axes="x"),
+                    gains=papc.Gains(10.0, 5.0),
+                    command=papc.FromCallable(lambda t: [0.1 + 0.01 * t], dim=1),
+                )
+            ],
+            1e-3,
+        )
+    assert ctrl._tick.python_commands
+    assert ctrl._ws["com_compiled"] == 0

@@ -262,6 +262,22 @@ def test_step_result_is_a_snapshot(panda):
     assert not r.rank_deficient
 
 
+def test_a_result_does_not_keep_the_controller_alive(panda):
+    """A result holds its own copy, not the workspace (PASF lines: megabytes)."""
+    import gc
+    import weakref
+
+    c = Controller(panda, _levels(), 1e-3)
+    ws = weakref.ref(c._ws)
+    r = c.step(Q0.copy(), np.zeros(7), 0.0)
+    tau = r.tau.copy()
+    del c
+    gc.collect()
+    assert ws() is None
+    np.testing.assert_array_equal(r.tau, tau)
+    assert not r.tau.flags.writeable
+
+
 def _stack():
     return [
         Level(papc.FramePosition("panda_hand"), gains=Gains(100.0, 20.0)),

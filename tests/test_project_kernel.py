@@ -495,6 +495,17 @@ def test_sym_eig_extremes_matches_eigvalsh(m, kind):
         assert abs(hi - ev[-1]) <= 1e-14 * scale
 
 
+@pytest.mark.parametrize("m", [4, 6, 12])
+def test_sym_eig_extremes_with_entries_at_underflow(m):
+    """Entries far below the largest (1e-160 against 1) are dropped by the
+    Householder steps, not reflected: u^T u would underflow and give NaN."""
+    A = np.diag(np.arange(1.0, m + 1.0))
+    A[2:, 0] = A[0, 2:] = 1e-160
+    lo, hi = pk._sym_eig_extremes(A.ravel().copy(), m, np.zeros(m * m))
+    ev = np.linalg.eigvalsh(A)
+    assert abs(lo - ev[0]) <= 1e-14 * ev[-1] and abs(hi - ev[-1]) <= 1e-14 * ev[-1]
+
+
 @pytest.mark.parametrize("m", [2, 3, 5])
 def test_sym_eig_extremes_reads_the_lower_triangle_only(m):
     rng = np.random.default_rng(m)

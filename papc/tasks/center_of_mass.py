@@ -108,7 +108,9 @@ def linear_momentum_map(
         dJ: (6, mv) their time variation.
         v: (mv,) the model's velocity.
         joints: int64 (nj, 4) from :func:`mass_tables`.
-        bodies: (nj, 4) from :func:`mass_tables`.
+        bodies: (nj, >= 4) per joint: mass [kg], centre in the joint frame [m]
+            in columns 0-3 (the tick passes :attr:`papc.Robot.inertias`, read
+            live; :attr:`MassTables.bodies` has the same columns).
         work: (nj, 13) work: subtree mass, ``s``, ``ds/dt``, spatial velocity.
         Ag: (>= 3, mv) out: rows 0-2 [kg].
         dAg: (>= 3, mv) out: rows 0-2 [kg/s].

@@ -203,7 +203,14 @@ class CompiledTick:
         ws.set("uses_com", self.uses_com)
         if self.uses_com:
             robot.require_com()
-        self._com_compiled = self._fill_com(robot) if self.uses_com else False
+        # Python commands and tasks may read Pinocchio's CoM data (robot.com(),
+        # data.Ag) before or between the stages: they keep Pinocchio's call
+        self._com_compiled = bool(
+            self.uses_com
+            and not self.python_commands
+            and not self.python_tasks
+            and self._fill_com(robot)
+        )
         ws.set("block", robot.placements is not None and len(frame_ids) > 0)
         for cmd, which, sl in constants:
             buf = ws["periodic_cmd" if which == 0 else "aperiodic_cmd"]
@@ -285,7 +292,10 @@ class CompiledTick:
         the CoM tasks read from the joint Jacobians; it needs every joint's
         placement in Pinocchio's frame memory (:attr:`Robot.placements`) and the
         model's inertias as one block (:attr:`Robot.inertias`, read live: a
-        payload set later acts on the next tick).
+        payload set later acts on the next tick). After such a tick
+        ``robot.data`` holds the tick's rows 0-2 of ``Ag`` and ``dAg``, its
+        ``com[0]`` and ``mass[0]``; the angular rows and ``hg`` are those of the
+        last :meth:`Robot.update`.
         """
         tables = mass_tables(robot.model)
         if tables is None or robot.placements is None or robot.inertias is None:

@@ -171,7 +171,7 @@ def _eig3(a00, a10, a11, a20, a21, a22):  # pragma: no cover - compiled
 
 
 @_jit
-def _tridiagonalize(w, m):  # pragma: no cover - compiled
+def _tridiagonalize(w, m, tiny):  # pragma: no cover - compiled
     """Householder reduction of the flat m x m ``w`` (lower triangle) to tridiagonal.
 
     ``A = Q T Q^T`` with ``Q`` a product of reflections ``H = I - beta u u^T``,
@@ -180,7 +180,9 @@ def _tridiagonalize(w, m):  # pragma: no cover - compiled
     and ``w[m:2m]`` its subdiagonal with a trailing 0 (``m >= 2``). The upper row
     of step ``k`` holds its work vector ``p = beta A u``. About ``4 m^3 / 3``
     flops; backward stable (the eigenvalues of ``T`` are those of a matrix
-    within a few ``eps ||A||`` of ``A``).
+    within a few ``eps ||A||`` of ``A``). Entries below the subdiagonal whose
+    norm is at most ``tiny`` are dropped, not reflected (as the Jacobi routines
+    drop such entries; reflecting them would underflow ``u^T u``).
     """
     for k in range(m - 2):
         c0 = k + 1
@@ -189,7 +191,7 @@ def _tridiagonalize(w, m):  # pragma: no cover - compiled
         for i in range(c0 + 1, m):
             x = w[i * m + k]
             sigma += x * x
-        if sigma == 0.0:  # already tridiagonal in this column
+        if math.sqrt(sigma) <= tiny:  # tridiagonal in this column, to round-off
             continue
         nrm = math.sqrt(x0 * x0 + sigma)
         alpha = -nrm if x0 >= 0.0 else nrm
@@ -335,7 +337,7 @@ def _sym_eig_extremes(a, m, work):  # pragma: no cover - compiled
             hi += t * work[2]
         lo, hi = min(lo, hi), max(lo, hi)
     else:
-        _tridiagonalize(work, m)
+        _tridiagonalize(work, m, _EPS * scale / (8.0 * m))
         lo, hi = _tridiagonal_extremes(work[:m], work[m : 2 * m], m)
     if e != 0:
         lo = math.ldexp(lo, e)

@@ -94,7 +94,7 @@ FIELDS: tuple[Field, ...] = (
     Field("bound_status", (), "i", "joint bounds: SNS status bits of the tick"),
     Field("scratch", ("nscratch",), "f", "projection work array"),
     Field("x_prev", ("m",), "f", "task values of the previous tick"),
-    Field("C_prev", ("m", "m"), "f", "J Gamma^+ of the previous tick"),
+    Field("C_prev", ("m", "m"), "f", "J Gamma^+ of the previous tick, below diag."),
     Field("C", ("m", "m"), "f", "J Gamma^+ (work)"),
     Field("dz", ("m",), "f", "increments of eq. (31) (work)"),
     Field("damping2", (), "f", "squared damping lambda^2"),
