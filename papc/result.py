@@ -123,7 +123,6 @@ RESULT_FIELDS = (
 
 
 _frombuffer = np.frombuffer
-_new = object.__new__
 
 
 def _view(buf: np.ndarray, where: tuple[int, tuple[int, ...]]) -> np.ndarray:
@@ -178,9 +177,11 @@ class ControlResult:
         self.t = t
         self.saturated = saturated
         self.separation_active = separation_active
-        floats.flags.writeable = False
-        ints.flags.writeable = False
-        self._floats, self._ints, self._layout = floats, ints, layout
+        # read-only copies: arrays on immutable bytes (cheaper than a copy and a
+        # writeable flag set afterwards: 1.0 against 1.3 us each here)
+        self._floats = _frombuffer(floats.tobytes(), np.float64)
+        self._ints = _frombuffer(ints.tobytes(), np.int64)
+        self._layout = layout
 
     def _get(self, name: str) -> np.ndarray:
         return _view(self._floats, self._layout.offsets[name])
@@ -359,17 +360,9 @@ def snapshot(
         layout: Where the result's arrays are.
         code: The tick's result bits (:mod:`papc.tick.fused`).
     """
-    # read-only copies: arrays on immutable bytes (cheaper than a copy and a
-    # writeable flag set afterwards, 2 x 1.3 us against 2 x 1.0 us here); the
-    # fields set directly, as __init__ would with arrays already read-only
-    result = _new(ControlResult)
-    result.t = t
-    result.saturated = code & _SATURATED != 0
-    result.separation_active = code & _ACTIVE != 0
-    result._floats = _frombuffer(spans[0].tobytes(), np.float64)
-    result._ints = _frombuffer(spans[1].tobytes(), np.int64)
-    result._layout = layout
-    return result
+    return ControlResult(
+        t, code & _SATURATED != 0, code & _ACTIVE != 0, spans[0], spans[1], layout
+    )
 
 
 class ResultBit:

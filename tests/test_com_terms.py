@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 import papc
-from papc.tasks.center_of_mass import linear_momentum_map, mass_tables
+from papc.tasks.center_of_mass import com_joint_table, linear_momentum_map
 
 ROBOTS = {
     "panda": {},
@@ -45,8 +45,8 @@ def _ours(robot: papc.Robot, q: np.ndarray, v: np.ndarray):
     data = model.createData()
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
     pin.updateFramePlacements(model, data)
-    tables = mass_tables(model)
-    assert tables is not None
+    joints = com_joint_table(model)
+    assert joints is not None and robot.inertias is not None
     oMf = np.array(
         [np.concatenate([f.rotation.T.ravel(), f.translation]) for f in data.oMf]
     )
@@ -55,16 +55,16 @@ def _ours(robot: papc.Robot, q: np.ndarray, v: np.ndarray):
     com = np.full(3, np.nan)
     work = np.full((model.njoints, 13), np.nan)
     linear_momentum_map(
-        oMf, data.J, data.dJ, v, tables.joints, tables.bodies, work, Ag, dAg, com
+        oMf, data.J, data.dJ, v, joints, robot.inertias, work, Ag, dAg, com
     )
-    return Ag, dAg, com, tables
+    return Ag, dAg, com, float(work[0, 0])
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_matches_pinocchio_centroidal_map(robot, seed):
     model = robot.model
     q, v = _state(model, seed)
-    Ag, dAg, com, tables = _ours(robot, q, v)
+    Ag, dAg, com, mass = _ours(robot, q, v)
     ref = model.createData()
     pin.computeCentroidalMapTimeVariation(model, ref, q, v)
     pin.computeTotalMass(model, ref)
@@ -72,7 +72,7 @@ def test_matches_pinocchio_centroidal_map(robot, seed):
     assert np.abs(Ag[:3] - ref.Ag[:3]).max() <= 1e-13 * scale
     assert np.abs(dAg[:3] - ref.dAg[:3]).max() <= 1e-13 * np.abs(ref.dAg[:3]).max()
     np.testing.assert_allclose(com, ref.com[0], rtol=0, atol=1e-13)
-    assert tables.mass == pytest.approx(ref.mass[0], rel=1e-14)
+    assert mass == pytest.approx(ref.mass[0], rel=1e-14)
     assert np.isnan(Ag[3:]).all()  # the angular rows are not written
 
 
@@ -82,11 +82,11 @@ def test_a_velocity_column_is_the_com_velocity(robot):
     model = robot.model
     q, v = _state(model, 7)
     a = np.random.default_rng(8).standard_normal(model.nv)
-    Ag, dAg, _com, tables = _ours(robot, q, v)
+    Ag, dAg, _com, mass = _ours(robot, q, v)
     ref = model.createData()
     pin.centerOfMass(model, ref, q, v, a)
-    np.testing.assert_allclose(Ag[:3] @ v / tables.mass, ref.vcom[0], atol=1e-12)
-    acc = (dAg[:3] @ v + Ag[:3] @ a) / tables.mass
+    np.testing.assert_allclose(Ag[:3] @ v / mass, ref.vcom[0], atol=1e-12)
+    acc = (dAg[:3] @ v + Ag[:3] @ a) / mass
     np.testing.assert_allclose(acc, ref.acom[0], atol=1e-11)
 
 
@@ -147,7 +147,7 @@ def test_a_model_without_joint_frames_keeps_pinocchios_map():
     taus = []
     for frames in (True, False):
         robot = _chain(frames)
-        assert (mass_tables(robot.model) is None) == (not frames)
+        assert (com_joint_table(robot.model) is None) == (not frames)
         ctrl = papc.Controller(
             robot,
             [papc.Level(papc.CenterOfMass(axes="xy"), gains=papc.Gains(50.0, 10.0))],

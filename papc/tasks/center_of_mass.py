@@ -5,14 +5,15 @@ Plan entry (see :mod:`papc.tasks._compiled`): ``[code, row, axes]`` (packed by
 The fill reads the linear rows of the centroidal map ``A_g``, of its time
 variation and the centre of mass, which the plan asks the caller for
 (``uses_com``). The tick computes those itself with :func:`linear_momentum_map`
-from the joint Jacobians it already has (:func:`mass_tables` gives the model's
-constants), in place of Pinocchio's ``computeCentroidalMapTimeVariation``: a
-second kinematic pass, the largest call of a floating robot's tick.
+from the joint Jacobians it already has and the model's inertias
+(:func:`com_joint_table` gives the joints' layout), in place of Pinocchio's
+``computeCentroidalMapTimeVariation``: a second kinematic pass, the largest
+call of a floating robot's tick.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -27,45 +28,27 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CenterOfMass",
-    "MassTables",
+    "com_joint_table",
     "fill_rows",
     "linear_momentum_map",
-    "mass_tables",
 ]
 
 
-class MassTables(NamedTuple):
-    """A model's constants for :func:`linear_momentum_map`.
-
-    Attributes:
-        joints: int64 (njoints, 4) per joint: parent joint, row of its placement
-            in ``data.oMf`` (its joint frame), first velocity index, nv (row 0,
-            the universe, unused).
-        bodies: (njoints, 4) per joint: its body's mass [kg] and centre of mass
-            in the joint frame [m] (``model.inertias``).
-        mass: Total mass [kg] of the joints' bodies (the universe's excluded, as
-            Pinocchio's ``computeTotalMass``).
-    """
-
-    joints: np.ndarray
-    bodies: np.ndarray
-    mass: float
-
-
-def mass_tables(model: pin.Model) -> MassTables | None:
-    """The constants of :func:`linear_momentum_map` for ``model``.
+def com_joint_table(model: pin.Model) -> np.ndarray | None:
+    """The joint table of :func:`linear_momentum_map` for ``model``.
 
     Args:
         model: A Pinocchio model.
 
     Returns:
-        The tables, or None when a joint has no joint frame (a model not built
-        by Pinocchio's parsers): the tick then asks Pinocchio for the centroidal
-        map.
+        int64 (njoints, 4), per joint: parent joint, row of its placement in
+        ``data.oMf`` (its joint frame), first velocity index, nv (row 0, the
+        universe, unused); or None when a joint has no joint frame (a model not
+        built by Pinocchio's parsers): the tick then asks Pinocchio for the
+        centroidal map.
     """
     nj = model.njoints
     joints = np.zeros((nj, 4), dtype=np.int64)
-    bodies = np.zeros((nj, 4))
     frame_of = {}
     for f, frame in enumerate(model.frames):
         if frame.type == pin.FrameType.JOINT and frame.parentJoint not in frame_of:
@@ -76,10 +59,7 @@ def mass_tables(model: pin.Model) -> MassTables | None:
             return None
         joint = model.joints[i]
         joints[i] = (model.parents[i], frame_of[i], joint.idx_v, joint.nv)
-        inertia = model.inertias[i]
-        bodies[i, 0] = inertia.mass
-        bodies[i, 1:] = inertia.lever
-    return MassTables(joints, bodies, float(bodies[1:, 0].sum()))
+    return joints
 
 
 @jit
@@ -107,11 +87,13 @@ def linear_momentum_map(
         J: (6, mv) joint Jacobians, world frame (linear rows first).
         dJ: (6, mv) their time variation.
         v: (mv,) the model's velocity.
-        joints: int64 (nj, 4) from :func:`mass_tables`.
+        joints: int64 (nj, 4) from :func:`com_joint_table`.
         bodies: (nj, >= 4) per joint: mass [kg], centre in the joint frame [m]
             in columns 0-3 (the tick passes :attr:`papc.Robot.inertias`, read
-            live; :attr:`MassTables.bodies` has the same columns).
-        work: (nj, 13) work: subtree mass, ``s``, ``ds/dt``, spatial velocity.
+            live).
+        work: (nj, 13) work: subtree mass, ``s``, ``ds/dt``, spatial velocity;
+            row 0 holds the totals (``work[0, 0]`` the total mass [kg], the
+            universe's body excluded as in Pinocchio's ``computeTotalMass``).
         Ag: (>= 3, mv) out: rows 0-2 [kg].
         dAg: (>= 3, mv) out: rows 0-2 [kg/s].
         com: (3,) out: the centre of mass [m].

@@ -23,7 +23,7 @@ from ..constraints.sns import workspace_sizes
 from ..exceptions import ShapeError
 from ..pasf import PASF
 from ..tasks import _compiled
-from ..tasks.center_of_mass import mass_tables
+from ..tasks.center_of_mass import com_joint_table
 from . import fused
 from .inputs import copy_inputs, robot_buffer_views
 from .project import scratch_size
@@ -284,7 +284,7 @@ class CompiledTick:
         ws.set("dt", spec.dt)
 
     def _fill_com(self, robot: Robot) -> bool:
-        """The model's mass tables, when the tick can compute the CoM terms.
+        """The model's joint table, when the tick can compute the CoM terms.
 
         Then the tick's Pinocchio pass leaves out
         ``computeCentroidalMapTimeVariation`` (a second kinematic pass) and
@@ -297,13 +297,11 @@ class CompiledTick:
         ``com[0]`` and ``mass[0]``; the angular rows and ``hg`` are those of the
         last :meth:`Robot.update`.
         """
-        tables = mass_tables(robot.model)
-        if tables is None or robot.placements is None or robot.inertias is None:
+        joints = com_joint_table(robot.model)
+        if joints is None or robot.placements is None or robot.inertias is None:
             return False
-        ws = self.ws
-        ws.set("com_joints", tables.joints)
-        ws.set("mass", tables.mass)
-        ws.set("com_compiled", 1)
+        self.ws.set("com_joints", joints)
+        self.ws.set("com_compiled", 1)
         return True
 
     def _fill_bounds(self, b: JointBounds) -> None:

@@ -486,7 +486,10 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
         memory_table: The robot's :attr:`papc.robot.Robot.tick_memory`: its
             buffers and Pinocchio's arrays (:mod:`papc.tick.memory`), after the
             Pinocchio pass at ``(q_in, v_in)``.
-        q_in: Configuration (control coordinates), checked and copied first.
+        q_in: Configuration (control coordinates), checked and copied first
+            (with an actuator map, the robot's own buffer after
+            :func:`~papc.tick.inputs.copy_inputs`, which also wrote the model's
+            coordinates).
         v_in: Velocity.
 
     Returns:
@@ -500,8 +503,11 @@ def tick(stages, t, floats, ints, memory_table, q_in, v_in):  # pragma: no cover
     q, v, qm, vm, M, h, S = robot_split(
         robot_buf, iscalar(ints, F.nq), n, iscalar(ints, F.mq), iscalar(ints, F.mv)
     )
-    if not take_inputs(q_in, v_in, q, v, qm, vm, S, iscalar(ints, F.mapped) != 0):
+    if not take_inputs(q_in, v_in, q, v):
         return BAD_INPUT
+    if not iscalar(ints, F.mapped):  # mapped: copy_inputs wrote S q, S v already
+        apply_map(S, q, qm, False, False)
+        apply_map(S, v, vm, False, False)
     if stages & TASKS:
         task_rows(
             floats,

@@ -93,18 +93,22 @@ def copy_inputs(ints, memory_table, q_in, v_in):  # pragma: no cover - compiled
         iscalar(ints, F.mq),
         iscalar(ints, F.mv),
     )
-    return take_inputs(q_in, v_in, q, v, qm, vm, S, True)
+    if not take_inputs(q_in, v_in, q, v):
+        return False
+    apply_map(S, q, qm, True, False)
+    apply_map(S, v, vm, True, False)
+    return True
 
 
 @jit
-def take_inputs(q_in, v_in, q, v, qm, vm, S, mapped):  # pragma: no cover - compiled
-    """Check ``(q_in, v_in)``, copy them into the robot's ``q``, ``v`` and map them.
+def take_inputs(q_in, v_in, q, v):  # pragma: no cover - compiled
+    """Check ``(q_in, v_in)`` and copy them into the robot's ``q``, ``v``.
 
-    The compiled tick's first step (and :func:`copy_inputs`'): ``qm``, ``vm``
-    (the model's coordinates) become ``S q``, ``S v``, or copies unless
-    ``mapped`` (:func:`apply_map`). ``q_in``, ``v_in`` may be ``q``, ``v``
-    themselves. Returns False, with nothing written, if a length is wrong or a
-    value is NaN or infinite.
+    The first step of :func:`copy_inputs` and of the compiled tick (which then
+    copies them to the model's ``qm``, ``vm`` unless the robot has an actuator
+    map: :func:`copy_inputs` mapped them before the Pinocchio pass). ``q_in``,
+    ``v_in`` may be ``q``, ``v`` themselves. Returns False, with nothing
+    written, if a length is wrong or a value is NaN or infinite.
     """
     nq = q.shape[0]
     nv = v.shape[0]
@@ -121,8 +125,6 @@ def take_inputs(q_in, v_in, q, v, qm, vm, S, mapped):  # pragma: no cover - comp
         q[j] = q_in[j]
     for j in range(nv):
         v[j] = v_in[j]
-    apply_map(S, q, qm, mapped, False)
-    apply_map(S, v, vm, mapped, False)
     return True
 
 
